@@ -1,0 +1,31 @@
+# hydroarm — developer commands. `make demo` and `make test` work on a fresh machine.
+VENV   ?= .venv
+PY     := $(VENV)/bin/python
+STAMP  := $(VENV)/.installed
+ONLY   ?=
+OUT    ?= out
+
+.PHONY: setup test demo bench reproduce urdf clean
+
+setup: $(STAMP)
+
+$(STAMP): pyproject.toml
+	python3 -m venv $(VENV)
+	$(PY) -m pip install --upgrade pip
+	$(PY) -m pip install -e '.[test]'
+	touch $(STAMP)
+
+test: $(STAMP)
+	$(PY) -m pytest -q
+
+demo: $(STAMP)
+	$(VENV)/bin/hydroarm check-urdf urdf/hydroarm.urdf
+
+bench: $(STAMP)
+	$(PY) benchmarks/run.py $(if $(ONLY),--only $(ONLY))
+
+urdf: $(STAMP)
+	$(PY) -m hydroarm.urdf.generate
+
+clean:
+	rm -rf $(VENV) $(OUT) build *.egg-info

@@ -1,0 +1,109 @@
+"""``hydroarm check-urdf PATH``: model summary and, for the paper's structure, Appendix A/B vs Pinocchio."""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+
+from hydroarm.arm import Arm, load_arm
+from hydroarm.analytic import PaperModel
+from hydroarm.errors import UrdfError
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("check-urdf", help="summarise a URDF and compare it with the paper's model",
+                       description=__doc__)
+    p.add_argument("path", help="URDF file")
+    p.add_argument("--lock", action="append", default=[], metavar="JOINT=RAD",
+                   help="lock a joint at an angle [rad] (repeatable), to reduce a bigger robot to 3 joints")
+    p.add_argument("--payload", type=float, default=0.0, metavar="KG", help="payload at the end effector [kg]")
+    p.add_argument("--states", type=int, default=200, help="random states for the comparison (default 200)")
+    p.set_defaults(func=run)
+
+
+def _parse_lock(items: list[str]) -> dict[str, float]:
+    lock = {}
+    for item in items:
+        name, sep, value = item.partition("=")
+        try:
+            lock[name] = float(value) if sep else 0.0
+        except ValueError:
+            raise UrdfError(f"--lock {item!r}: expected JOINT=RADIANS") from None
+    return lock
+
+
+def paper_structure(arm: Arm) -> PaperModel | None:
+    """The corrected :class:`PaperModel` with this arm's l1, l2, l3, m2, m3, or None if the arm's
+    kinematics are not the paper's (yaw z, pitch y, pitch y, links along z)."""
+    m = arm.model
+    kinds = [m.joints[i].shortname() for i in (1, 2, 3)]
+    if kinds != ["JointModelRZ", "JointModelRY", "JointModelRY"]:
+        return None
+    placements = [m.jointPlacements[i] for i in (1, 2, 3)] + [m.frames[arm.ee_frame_id].placement]
+    if m.frames[arm.ee_frame_id].parentJoint != 3:
+        return None
+    for pl in placements:
+        if not np.allclose(pl.rotation, np.eye(3)) or not np.allclose(pl.translation[:2], 0.0):
+            return None
+    masses = arm.link_masses
+    names = arm.joint_names
+    return PaperModel(
+        "corrected",
+        m2=masses[names[1]], m3=masses[names[2]] + arm.payload_kg,
+        l1=placements[0].translation[2] + placements[1].translation[2],
+        l2=placements[2].translation[2], l3=placements[3].translation[2],
+        g=float(np.linalg.norm(m.gravity.linear)),
+    )
+
+
+def compare(arm: Arm, model: PaperModel, n: int, seed: int = 0) -> dict[str, float]:
+    """Largest |model − Pinocchio| of M, C, G, FK, J0 over ``n`` random states within limits."""
+    rng = np.random.default_rng(seed)
+    worst = dict.fromkeys(("M", "C", "G", "FK", "J0"), 0.0)
+    for _ in range(n):
+        q = rng.uniform(arm.lower_limits, arm.upper_limits)
+        v = rng.uniform(-2.0, 2.0, 3)
+        pairs = {
+            "M": (model.mass_matrix(q), arm.mass_matrix(q)),
+            "C": (model.coriolis_matrix(q, v), arm.coriolis_matrix(q, v)),
+            "G": (model.gravity(q), arm.gravity(q)),
+            "FK": (model.ee_position(q), arm.ee_position(q)),
+            "J0": (model.ee_jacobian(q), arm.ee_jacobian(q)),
+        }
+        for k, (a, b) in pairs.items():
+            worst[k] = max(worst[k], float(np.abs(a - b).max()))
+    return worst
+
+
+def run(args: argparse.Namespace) -> int:
+    arm = load_arm(args.path, payload_kg=args.payload, lock=_parse_lock(args.lock))
+    deg = np.degrees
+    print(f"URDF        {arm.urdf_path}")
+    if arm.lock:
+        print("locked      " + ", ".join(f"{k}={v:g} [rad]" for k, v in arm.lock.items()))
+    print(f"end effector frame {arm.ee_frame!r}; payload {arm.payload_kg:g} [kg]")
+    print(f"{'joint':<22}{'axis':<14}{'lower [deg]':>12}{'upper [deg]':>12}{'v max [rad/s]':>15}{'mass [kg]':>11}")
+    masses = arm.link_masses
+    for i, name in enumerate(arm.joint_names, start=1):
+        axis = arm.model.joints[i].shortname().removeprefix("JointModel")
+        print(f"{name:<22}{axis:<14}{deg(arm.lower_limits[i-1]):>12.2f}{deg(arm.upper_limits[i-1]):>12.2f}"
+              f"{arm.velocity_limits[i-1]:>15.3g}{masses[name]:>11.4g}")
+    total = sum(masses.values())
+    print(f"total moving mass {total:.4g} [kg] (+ payload {arm.payload_kg:g} [kg])")
+    model = paper_structure(arm)
+    if model is None:
+        print("structure: not the paper's (yaw z, pitch y, pitch y); no analytic comparison")
+        return 0
+    print(f"structure: the paper's arm, l1={model.l1:g} l2={model.l2:g} l3={model.l3:g} [m], "
+          f"point masses m2={model.m2:g} m3={model.m3:g} [kg] for Appendix A")
+    rows = {v: compare(arm, PaperModel(v, model.m2, model.m3, model.l1, model.l2, model.l3, model.g), args.states)
+            for v in ("corrected", "printed")}
+    print(f"Appendix A/B vs Pinocchio, max |difference| over {args.states} random states:")
+    print(f"{'term':<6}{'corrected':>14}{'printed':>14}")
+    for k in rows["corrected"]:
+        print(f"{k:<6}{rows['corrected'][k]:>14.3e}{rows['printed'][k]:>14.3e}")
+    agree = all(v <= 1e-9 for v in rows["corrected"].values())
+    print("corrected model " + ("equals Pinocchio (<= 1e-9)" if agree else
+          "differs: this URDF's inertia is not Appendix A's point masses (see docs/paper-notes.md)"))
+    return 0
