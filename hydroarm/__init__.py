@@ -1,9 +1,20 @@
 """hydroarm: simulate, control and drive a 3-DOF electro-hydraulic manipulator.
 
-Top-level names: :func:`load_arm` (the arm's URDF on Pinocchio) and :class:`Arm`.
+Top-level names: :func:`load_arm` (the arm's URDF on Pinocchio) and :class:`Arm`;
+:func:`load_scenario`, :func:`simulate`, :func:`load_result` (the simulator, imported on first use).
 """
 
 from hydroarm.arm import Arm, load_arm
 
-__all__ = ["Arm", "__version__", "load_arm"]
+__all__ = ["Arm", "__version__", "load_arm", "load_result", "load_scenario", "simulate"]
 __version__ = "0.1.0"
+
+_LAZY = {"load_scenario": "hydroarm.sim", "simulate": "hydroarm.sim", "load_result": "hydroarm.sim"}
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        import importlib
+
+        return getattr(importlib.import_module(_LAZY[name]), name)
+    raise AttributeError(f"module 'hydroarm' has no attribute {name!r}")

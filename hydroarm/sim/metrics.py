@@ -1,0 +1,79 @@
+"""Metrics of a run (issue 6): tracking errors overall and per payload segment, effort, chattering.
+
+All errors are e = q − q_d [rad] (reported also in deg for reading). Per joint and overall RMSE
+and max |e| over the whole run and over each payload segment; peak error and recovery time after
+each payload change (time until |e| stays below 2× the segment's final RMSE... see
+``recovery_time``); RMS voltage; fraction of time in saturation; chattering index (total
+variation of u per second [V/s]); observer error RMS (d̂ − τ_load).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["compute_metrics"]
+
+
+def _rms(x, axis=0):
+    return np.sqrt(np.mean(np.square(x), axis=axis)) if len(x) else np.full(np.shape(x)[1:], np.nan)
+
+
+def recovery_time(t, err, t0, threshold):
+    """Seconds after ``t0`` until every joint's |e| stays below ``threshold`` (NaN if never)."""
+    after = t >= t0
+    if not after.any():
+        return float("nan")
+    ok = np.all(np.abs(err[after]) <= threshold, axis=1)
+    bad = np.nonzero(~ok)[0]
+    if len(bad) == 0:
+        return 0.0
+    last = bad[-1]
+    if last + 1 >= ok.size:
+        return float("nan")
+    return float(t[after][last + 1] - t0)
+
+
+def compute_metrics(result) -> dict:
+    s = result.series
+    t, e = s["t"], s["q"] - s["q_d"]
+    u = s["u"]
+    dt = float(t[1] - t[0]) if len(t) > 1 else 1.0
+    duration = float(t[-1] - t[0]) + dt if len(t) else 0.0
+    m = {
+        "status": result.status,
+        "samples": int(len(t)),
+        "duration_s": duration,
+        "rmse_rad": _rms(e).tolist(),
+        "rmse_overall_rad": float(np.sqrt(np.mean(np.square(e)))) if len(t) else float("nan"),
+        "max_abs_error_rad": np.abs(e).max(axis=0).tolist() if len(t) else [float("nan")] * 3,
+        "rms_voltage_V": _rms(u).tolist(),
+        "saturation_fraction": np.mean(s["saturated"], axis=0).tolist() if len(t) else [0.0] * 3,
+        "chattering_V_per_s": (np.abs(np.diff(u, axis=0)).sum(axis=0) / duration).tolist() if len(t) > 1 else [0.0] * 3,
+        "observer_error_rms_Nm": _rms(s["d_hat"] - s["tau_load"]).tolist(),
+    }
+    m["rmse_deg"] = np.degrees(m["rmse_rad"]).tolist()
+    m["max_abs_error_deg"] = np.degrees(m["max_abs_error_rad"]).tolist()
+    # payload segments
+    pay = s["payload_kg"]
+    change = np.nonzero(np.diff(pay) != 0)[0] + 1
+    bounds = [0, *change.tolist(), len(t)]
+    segments = []
+    for a, b in zip(bounds[:-1], bounds[1:]):
+        if b <= a:
+            continue
+        seg = {
+            "t_start_s": float(t[a]),
+            "t_end_s": float(t[b - 1]),
+            "payload_kg": float(pay[a]),
+            "rmse_rad": _rms(e[a:b]).tolist(),
+            "max_abs_error_rad": np.abs(e[a:b]).max(axis=0).tolist(),
+        }
+        if a > 0:
+            window = e[a:min(b, a + int(round(2.0 / dt)))]
+            seg["peak_error_after_change_rad"] = np.abs(window).max(axis=0).tolist()
+            tail = e[max(a, b - int(round(1.0 / dt))):b]
+            threshold = max(2.0 * float(np.sqrt(np.mean(np.square(tail)))), 1e-4)
+            seg["recovery_time_s"] = recovery_time(t[a:b], e[a:b], float(t[a]), threshold)
+        segments.append(seg)
+    m["segments"] = segments
+    return m

@@ -1,0 +1,231 @@
+"""The closed loop: plant (RK4 at dt_plant) + sensors + controller on a zero-order hold at dt_control.
+
+``simulate(scenario, progress=True, viz=False)`` builds the plant (its own arm with the payload
+schedule and any model error, its own actuator parameters), the controller with its nominal model
+(the nominal URDF without payload and the paper's nominal actuators), the seeded sensor model and
+the reference, then runs. At each control sample t_k = k·dt_control: the payload is set for
+[t_k, t_k+1) (schedule times lie on the control grid, so changes fall exactly on step
+boundaries), the sensors measure, the controller computes u, the sample is logged, and the plant
+advances dt_control / dt_plant RK4 steps with u held. A NaN, an infinite value or a state past
+its physical bound stops the run with :class:`~hydroarm.errors.SimulationDiverged`; the result
+up to then is kept (``result.status == "diverged"``) and attached to the exception.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from hydroarm import __version__
+from hydroarm.errors import HydroarmError, ScenarioError, SimulationDiverged
+from hydroarm.sim.plant import Plant
+from hydroarm.sim.reference import evaluate_reference
+from hydroarm.sim.result import SERIES, Result
+from hydroarm.sim.sensors import SensorModel
+
+__all__ = ["build_controller", "build_plant", "resolve_urdf", "simulate"]
+
+#: Physical bounds that stop a run (docs/parameters.md): |q̇| [rad/s] and pressure [Pa].
+VELOCITY_BOUND = 20.0
+PRESSURE_BOUND = 1.0e8
+
+
+def resolve_urdf(name: str) -> Path:
+    """A shipped URDF name (``hydroarm.urdf``) or a path."""
+    from hydroarm import urdf
+
+    if name in urdf.VARIANTS:
+        return urdf.path(name)
+    p = Path(name).expanduser()
+    if not p.is_file():
+        raise ScenarioError(f"URDF {name!r} is neither a shipped variant ({', '.join(urdf.VARIANTS)}) nor a file")
+    return p
+
+
+def _scale_masses(arm, factor: float) -> None:
+    import pinocchio as pin
+
+    if factor == 1.0:
+        return
+    for i in range(1, arm.model.njoints):
+        I = arm.model.inertias[i] if i != arm._payload_joint else arm._base_inertia
+        scaled = pin.Inertia(I.mass * factor, I.lever, I.inertia * factor)
+        if i == arm._payload_joint:
+            arm._base_inertia = scaled
+        else:
+            arm.model.inertias[i] = scaled
+    arm.set_payload(arm.payload_kg)
+
+
+def build_plant(scenario) -> Plant:
+    """The plant of a scenario (its arm, with mass error, and its actuators, with parameter error)."""
+    from hydroarm.actuators import ArmActuators
+    from hydroarm.arm import load_arm
+
+    arm = load_arm(resolve_urdf(scenario.arm.urdf), payload_kg=scenario.payload.masses[0])
+    _scale_masses(arm, scenario.arm.mass_scale)
+    pl = scenario.plant
+    acts = ArmActuators.paper(spool_dynamics=pl.valve_dynamics)
+    changes = {}
+    if pl.bulk_modulus_scale != 1.0:
+        changes["bulk_modulus"] = acts.fluid.bulk_modulus * pl.bulk_modulus_scale
+    if pl.flow_gain_scale != 1.0:
+        for i, v in enumerate(acts.valves, start=1):
+            changes[f"valve_{i}__flow_gain"] = v.flow_gain * pl.flow_gain_scale
+    if pl.supply_bar != 100.0:
+        changes["supply_pressure"] = pl.supply_bar * 1e5
+    if changes:
+        acts = acts.replace(**changes)
+    return Plant(arm, acts, joint_friction=pl.joint_friction)
+
+
+def build_controller(scenario, name: str | None = None):
+    """The scenario's controller with its own nominal model (no payload, nominal actuators)."""
+    from hydroarm import control
+    from hydroarm.actuators import ArmActuators
+    from hydroarm.arm import load_arm
+
+    c = scenario.controller
+    model = load_arm(resolve_urdf(c.urdf))
+    return control.make_controller(
+        name or c.name, arm=model, actuators=ArmActuators.paper(), dt=scenario.dt_control,
+        preset=c.preset, gains=c.gains, voltage_limit=c.voltage_limit,
+    )
+
+
+def _progress(total: int, enabled: bool, desc: str):
+    if not enabled or not sys.stderr.isatty():
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc=desc, unit="sample", unit_scale=True, leave=False, mininterval=0.25)
+
+
+def simulate(scenario, progress: bool = True, viz=False, controller=None, controller_name: str | None = None,
+             realtime: bool = True) -> Result:
+    """Run a scenario; returns a :class:`Result` (raises SimulationDiverged with ``.result`` kept)."""
+    from hydroarm.control import Measurement, Reference
+
+    sc = scenario
+    plant = build_plant(sc)
+    ctrl = controller if controller is not None else build_controller(sc, controller_name)
+    sensors = SensorModel(sc.sensors, sc.dt_control, sc.seed)
+    N = sc.n_control
+    t = np.arange(N) * sc.dt_control
+    q_d, qd_d, qdd_d = evaluate_reference(sc.reference, t, arm=plant.arm, q_start=np.asarray(sc.initial.q))
+    x = plant.initial_state(sc.initial.q, sc.initial.qd)
+    arm = plant.arm
+    nominal = getattr(ctrl, "model_arm", None)
+
+    log = {k: np.zeros((N,) if c == 0 else (N, c)) for k, (c, _, _) in SERIES.items()}
+    log["t"][:] = t
+    log["q_d"][:], log["qd_d"][:], log["qdd_d"][:] = q_d, qd_d, qdd_d
+    pay_times = list(zip(sc.payload.times, sc.payload.masses))
+    next_pay = 1
+    ctrl.reset()
+    sensors.reset(x[0:3])
+    view = _start_view(viz, arm, realtime)
+    bar = _progress(N, progress and sc.duration * 0.2 > 1.0, f"{sc.name} [{getattr(ctrl, 'name', 'controller')}]")
+    status, message, k_end = "completed", "", N
+    wall0 = time.perf_counter()
+    qd_measured = sensors.measures_velocity
+    dt, sub = sc.dt_plant, sc.substeps
+    try:
+        for k in range(N):
+            tk = t[k]
+            while next_pay < len(pay_times) and tk >= pay_times[next_pay][0] - 1e-12:
+                arm.set_payload(pay_times[next_pay][1])
+                next_pay += 1
+            q, v, p = x[0:3], x[3:6], x[6:12]
+            q_m, v_m, p_m = sensors.measure(q, v, p)
+            cmd = ctrl.update(tk, Measurement(tk, q_m, v_m, p_m, qd_measured), Reference(q_d[k], qd_d[k], qdd_d[k]))
+            u = np.asarray(cmd.u, float)
+            if not np.isfinite(u).all():
+                raise SimulationDiverged(f"t = {tk:.4f} [s]: controller returned a non-finite command u = {u}")
+            _log_sample(log, k, x, u, q_m, cmd.diagnostics, plant, nominal, arm.payload_kg)
+            plant.step(x, u, dt, sub)
+            _check(x, tk + sc.dt_control)
+            if view is not None:
+                view.update(tk, x[0:3], q_d[k], arm.payload_kg)
+            if bar is not None:
+                bar.update(1)
+    except SimulationDiverged as exc:
+        status, message, k_end = "diverged", str(exc), k + 1
+    finally:
+        if bar is not None:
+            bar.close()
+        if view is not None:
+            view.close()
+    wall = time.perf_counter() - wall0
+    series = {key: val[:k_end] for key, val in log.items()}
+    _kinematics(series, arm)
+    meta = {"controller": getattr(ctrl, "name", type(ctrl).__name__), "wall_time_s": wall,
+            "hydroarm_version": __version__, "scenario": sc.name}
+    result = Result(series, sc.to_toml(), status, message, meta)
+    if status != "completed":
+        err = SimulationDiverged(message)
+        err.result = result
+        raise err
+    return result
+
+
+def _start_view(viz, arm, realtime):
+    if not viz:
+        return None
+    if viz is not True:  # an object with update/close supplied by the caller
+        return viz
+    from hydroarm.viz import LiveView
+
+    return LiveView.try_start(arm, realtime=realtime)
+
+
+def _check(x, t):
+    if not np.isfinite(x).all():
+        bad = ["q1", "q2", "q3", "qd1", "qd2", "qd3", "P1_1", "P2_1", "P1_2", "P2_2", "P1_3", "P2_3"]
+        names = bad + [f"xs{i}" for i in range(len(x) - 12)]
+        which = [names[i] for i in np.nonzero(~np.isfinite(x))[0]]
+        raise SimulationDiverged(f"t = {t:.4f} [s]: state not finite ({', '.join(which)})")
+    v = np.abs(x[3:6])
+    if v.max() > VELOCITY_BOUND:
+        j = int(np.argmax(v))
+        raise SimulationDiverged(f"t = {t:.4f} [s]: joint {j + 1} velocity {x[3 + j]:.4g} [rad/s] is past "
+                                 f"the bound ±{VELOCITY_BOUND:g} [rad/s]")
+    p = x[6:12]
+    if p.max() > PRESSURE_BOUND or p.min() < -PRESSURE_BOUND:
+        j = int(np.argmax(np.abs(p)))
+        raise SimulationDiverged(f"t = {t:.4f} [s]: chamber pressure {j} = {p[j]:.4g} [Pa] is past the bound")
+
+
+def _log_sample(log, k, x, u, q_m, diag, plant, nominal, payload):
+    log["q"][k] = x[0:3]
+    log["qd"][k] = x[3:6]
+    log["q_meas"][k] = q_m
+    log["p"][k] = x[6:12]
+    log["u"][k] = u
+    tau = plant.torques(x)
+    log["tau"][k] = tau
+    log["x3"][k] = plant.actuators.actuator_forces(x[6:12])
+    log["payload_kg"][k] = payload
+    if nominal is not None:
+        # true load torque: what the nominal model needs beyond the actuator torque (Eq. 1–2)
+        qdd = plant.arm.forward_dynamics(x[0:3], x[3:6], tau)
+        log["tau_load"][k] = nominal.inverse_dynamics(x[0:3], x[3:6], qdd) - tau
+    if diag is not None:
+        for name in ("x3d", "d_hat", "K1", "Km", "s1", "s2", "saturated"):
+            val = getattr(diag, name, None)
+            if val is not None:
+                log[name][k] = val
+
+
+def _kinematics(series, arm):
+    n = len(series["t"])
+    ee = np.empty((n, 3))
+    ee_d = np.empty((n, 3))
+    for i in range(n):
+        ee[i] = arm.ee_position(series["q"][i])
+        ee_d[i] = arm.ee_position(series["q_d"][i])
+    series["ee"], series["ee_d"] = ee, ee_d
