@@ -14,16 +14,23 @@ import sys
 from hydroarm import __version__
 from hydroarm.errors import HydroarmError
 
-COMMANDS = ("check_urdf",)
+COMMANDS = ("check_urdf", "scenarios", "run", "compare", "report")
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line usage errors (exit 2), like every other user error."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="hydroarm",
         description="Simulate, control and drive a 3-DOF electro-hydraulic manipulator.",
     )
     parser.add_argument("--version", action="version", version=f"hydroarm {__version__}")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     for name in COMMANDS:
         module = importlib.import_module(f"hydroarm.commands.{name}")
         module.add_parser(sub)

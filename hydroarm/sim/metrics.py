@@ -77,3 +77,34 @@ def compute_metrics(result) -> dict:
         segments.append(seg)
     m["segments"] = segments
     return m
+
+
+def metrics_table(metrics: dict[str, dict]) -> str:
+    """A Markdown table comparing controllers (name → :func:`compute_metrics` output)."""
+    lines = [
+        "| controller | RMSE q1 [deg] | RMSE q2 [deg] | RMSE q3 [deg] | RMSE all [deg] | max abs e [deg] "
+        "| RMS u [V] | saturated [%] | chattering [V/s] | observer RMS [N·m] | status |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for name, m in metrics.items():
+        rm = m["rmse_deg"]
+        lines.append(
+            f"| {name} | {rm[0]:.3f} | {rm[1]:.3f} | {rm[2]:.3f} | {np.degrees(m['rmse_overall_rad']):.3f} "
+            f"| {max(m['max_abs_error_deg']):.3f} | {np.mean(m['rms_voltage_V']):.2f} "
+            f"| {100 * np.mean(m['saturation_fraction']):.1f} | {np.mean(m['chattering_V_per_s']):.0f} "
+            f"| {np.mean(m['observer_error_rms_Nm']):.2f} | {m['status']} |")
+    segs = next(iter(metrics.values()))["segments"]
+    if len(segs) > 1:
+        head = " | ".join(f"{s['t_start_s']:g}–{s['t_end_s']:.3g} s, {s['payload_kg']:g} kg" for s in segs)
+        lines += ["", f"Overall RMSE [deg] per payload segment, and peak error [deg] / recovery time [s] after "
+                      f"each change:", "", f"| controller | {head} |", "|---|" + "---|" * len(segs)]
+        for name, m in metrics.items():
+            cells = []
+            for s in m["segments"]:
+                cell = f"{np.degrees(np.sqrt(np.mean(np.square(s['rmse_rad'])))):.3f}"
+                if "peak_error_after_change_rad" in s:
+                    cell += f" (peak {np.degrees(max(s['peak_error_after_change_rad'])):.2f}, " \
+                            f"rec. {s['recovery_time_s']:.2f})"
+                cells.append(cell)
+            lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,43 @@
+"""Helpers shared by the CLI commands: --set parsing, output folders, running one scenario."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from hydroarm.errors import HydroarmError, ScenarioError
+
+
+def add_scenario_options(p, controller: bool = True) -> None:
+    p.add_argument("scenario", metavar="NAME_OR_PATH", help="built-in scenario name (hydroarm scenarios) or TOML file")
+    p.add_argument("--urdf", metavar="PATH", help="swap in another arm URDF (plant and controller model)")
+    p.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a scenario field, e.g. --set duration=5 --set controller.gains.lambda=[60,60,50]")
+    p.add_argument("--out", metavar="DIR", help="output folder (default: out/<scenario>...)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def overrides_from(args) -> dict:
+    from hydroarm.sim.schema import parse_value
+
+    out = {}
+    for item in args.sets:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise ScenarioError(f"--set {item!r}: expected KEY=VALUE, e.g. --set duration=5")
+        out[key.strip()] = parse_value(value.strip())
+    if getattr(args, "urdf", None):
+        out["arm.urdf"] = args.urdf
+        out["controller.urdf"] = args.urdf
+    return out
+
+
+def writable_dir(path: str | Path) -> Path:
+    d = Path(path)
+    try:
+        d.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise HydroarmError(f"cannot create output folder {str(d)!r}: {exc.strerror or exc}") from None
+    if not os.access(d, os.W_OK):
+        raise HydroarmError(f"output folder {str(d)!r} is not writable")
+    return d
