@@ -234,8 +234,9 @@ class Arm:
     # ---- dynamics (Eq. 1) -------------------------------------------------------------------
     def mass_matrix(self, q) -> np.ndarray:
         """Joint-space inertia matrix M(q) [kg·m²] (CRBA, symmetrised)."""
-        M = pin.crba(self.model, self.data, np.asarray(q, float))
-        return np.triu(M) + np.triu(M, 1).T
+        M = pin.crba(self.model, self.data, np.asarray(q, float)).copy()  # upper triangle filled
+        M[1, 0], M[2, 0], M[2, 1] = M[0, 1], M[0, 2], M[1, 2]
+        return M
 
     def coriolis_matrix(self, q, v) -> np.ndarray:
         """Coriolis/centrifugal matrix C(q, q̇) [N·m·s] in Christoffel form (Ṁ − 2C skew)."""

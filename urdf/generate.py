@@ -54,7 +54,7 @@ class ArmGeometry:
     l3: float = 0.2  # [m] elbow to end effector
     q_lower: tuple[float, float, float] = (math.radians(-120), math.radians(-30), math.radians(10))  # [rad]
     q_upper: tuple[float, float, float] = (math.radians(120), math.radians(120), math.radians(160))  # [rad]
-    effort: tuple[float, float, float] = (1127.0, 1127.0, 1500.0)  # [N·m] D·(Ps−Pr); cylinder
+    effort: tuple[float, float, float] = (1127.0, 1127.0, 1150.0)  # [N·m] D·(Ps−Pr); A1·Ps·max|J_a3|
     velocity: tuple[float, float, float] = (2.5, 2.5, 3.0)  # [rad/s]
 
 

@@ -116,7 +116,7 @@
     <child link="link3"/>
     <origin xyz="0.0 0.0 0.5" rpy="0.0 0.0 0.0"/>
     <axis xyz="0.0 1.0 0.0"/>
-    <limit effort="1500.0" velocity="3.0" lower="0.17453292519943295" upper="2.792526803190927"/>
+    <limit effort="1150.0" velocity="3.0" lower="0.17453292519943295" upper="2.792526803190927"/>
   </joint>
   <joint name="ee_joint" type="fixed">
     <parent link="link3"/>

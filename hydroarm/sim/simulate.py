@@ -76,8 +76,9 @@ def build_plant(scenario) -> Plant:
     if pl.flow_gain_scale != 1.0:
         for i, v in enumerate(acts.valves, start=1):
             changes[f"valve_{i}__flow_gain"] = v.flow_gain * pl.flow_gain_scale
-    if pl.supply_bar != 100.0:
+    if pl.supply_bar != 100.0:  # the relief cracks 10 % above supply, as for the paper's 100 bar
         changes["supply_pressure"] = pl.supply_bar * 1e5
+        changes["cracking_pressure"] = 1.1 * pl.supply_bar * 1e5
     if changes:
         acts = acts.replace(**changes)
     return Plant(arm, acts, joint_friction=pl.joint_friction)

@@ -1,0 +1,105 @@
+"""The compiled kernel against the plain-numpy reference built from the component classes."""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from hydroarm.actuators import ArmActuators, kernel
+from tests.actuators.actuator_helpers import PR, PS
+
+
+def _random_states(acts, rng, n):
+    lim = acts.joint_limits
+    special = np.array([0.0, PR, PS, 0.5 * (PS + PR), PS + 12e5, 1e5, PR + 1e5, PS - 2e5])
+    for k in range(n):
+        q = rng.uniform(lim[:, 0] - 0.05, lim[:, 1] + 0.05)  # a little past the stops too
+        qd = rng.uniform(-3, 3, 3)
+        p = rng.uniform(-0.5e5, PS + 15e5, 6)
+        mask = rng.random(6) < 0.3
+        p[mask] = rng.choice(special, mask.sum())
+        if k % 5 == 0:
+            p[1::2] = p[0::2]  # ΔP = 0 across the actuators
+        u = rng.uniform(-20, 20, 3)
+        u[rng.random(3) < 0.1] = 0.0
+        yield q, qd, p, u
+
+
+def test_kernel_equals_numpy_reference(acts, rng):
+    for q, qd, p, u in _random_states(acts, rng, 3000):
+        ref = acts.pressure_derivatives_reference(q, qd, p, u)
+        got = acts.pressure_derivatives(q, qd, p, u)
+        np.testing.assert_allclose(got, ref, rtol=1e-12, atol=1e-12 * np.abs(ref).max() + 1e-9)
+        np.testing.assert_allclose(
+            acts.joint_torques(q, qd, p), acts.joint_torques_reference(q, qd, p), rtol=1e-12, atol=1e-9
+        )
+
+
+def test_kernel_equals_reference_for_a_modified_plant(rng):
+    plant = ArmActuators.paper().replace(
+        joint_1__external_leakage_1=3e-13,
+        joint_3__external_leakage_2=2e-13,
+        bulk_modulus=0.9e9,
+        valve_2__transition_pressure=2e5,
+        cavitation_band=1e5,
+    )
+    for q, qd, p, u in _random_states(plant, rng, 500):
+        np.testing.assert_allclose(
+            plant.pressure_derivatives(q, qd, p, u),
+            plant.pressure_derivatives_reference(q, qd, p, u),
+            rtol=1e-12, atol=1e-3,
+        )
+
+
+@njit(cache=True)
+def _simulator_like_loop(q, qd, p, u, prm, n):
+    """What the simulator will do: call the kernel from its own compiled code."""
+    dp = np.empty(6)
+    tau = np.empty(3)
+    acc = 0.0
+    for _ in range(n):
+        kernel.pressure_rates(q, qd, p, u, prm, dp)
+        kernel.actuator_torques(q, qd, p, prm, tau)
+        acc += dp[0] + tau[2]
+    return dp, tau, acc
+
+
+def test_kernel_is_callable_from_compiled_code(acts):
+    q, qd = np.array([0.1, 0.6, 0.8]), np.array([0.3, -0.2, 0.1])
+    p = acts.initial_pressures(q)
+    u = np.array([1.0, -2.0, 0.5])
+    dp, tau, acc = _simulator_like_loop(q, qd, p, u, acts.packed_params, 3)
+    np.testing.assert_allclose(dp, acts.pressure_derivatives_reference(q, qd, p, u), rtol=1e-12)
+    np.testing.assert_allclose(tau, acts.joint_torques_reference(q, qd, p), rtol=1e-12)
+    assert np.isclose(acc, 3 * (dp[0] + tau[2]))
+
+
+def test_packed_params_layout_and_read_only(acts):
+    prm = acts.packed_params
+    assert prm.shape == (kernel.N_PARAMS,) and not prm.flags.writeable
+    assert prm[kernel.G_PS] == PS and prm[kernel.G_PR] == PR
+    assert prm[2 * kernel.NA + kernel.I_KIND] == 1.0 and prm[kernel.I_KIND] == 0.0
+    assert prm[2 * kernel.NA + kernel.I_D0] == acts.linkage.d0
+    y = np.empty(3)
+    ja = np.empty(3)
+    kernel.actuator_positions(np.array([0.3, 0.2, 1.0]), prm, y, ja)
+    np.testing.assert_allclose(y, [0.3, 0.2, acts.linkage.position(1.0)], rtol=1e-14)
+    np.testing.assert_allclose(ja, [1.0, 1.0, acts.linkage.jacobian(1.0)], rtol=1e-14)
+
+
+def test_spool_kernel_equals_the_valve_class(rng):
+    acts = ArmActuators.paper(spool_dynamics=True)
+    for _ in range(100):
+        xs, u = rng.uniform(-20, 20, 6), rng.uniform(-30, 30, 3)
+        got = acts.spool_derivatives(xs, u)
+        for i, valve in enumerate(acts.valves):
+            dx, dv = valve.spool_rates(xs[i], xs[3 + i], u[i])
+            assert got[i] == dx and np.isclose(got[3 + i], dv, rtol=1e-14, atol=1e-9)
+
+
+def test_public_names_are_sorted_and_importable():
+    import hydroarm.actuators as pkg
+
+    assert pkg.__all__ == sorted(pkg.__all__)
+    for name in pkg.__all__:
+        assert getattr(pkg, name) is not None
