@@ -10,8 +10,15 @@
   Diagnostics (validation included).
 
 Each figure is the median of single-call timings (``perf_counter_ns``) after a warm-up that
-compiles the numba kernels; ``..._p99_us`` is the 99th percentile. The lead extends this group
-with per-controller ``control.<name>.update.median_us`` / ``p99_us``.
+compiles the numba kernels; ``..._p99_us`` is the 99th percentile.
+
+- ``control.<name>.update.median_us`` / ``control.<name>.update.p99_us`` for every controller of
+  :data:`hydroarm.control.registry.CONTROLLERS` (preset ``"hydroarm"``, dt = 1 [ms]): one
+  ``update`` (Command and Diagnostics included, Measurement and Reference built beforehand), over
+  20,000 consecutive samples of the Sec. 4 sine reference with a tracking error of a few mrad,
+  velocities near the reference's and chamber pressures near the holding pressures plus 0.2 [bar]
+  noise (seeded), so the law runs unsaturated as in tracking. Target (issue 4) for AFBSMC:
+  median ≤ 50 [us], p99 ≤ 200 [us].
 """
 
 from __future__ import annotations
@@ -20,6 +27,7 @@ import time
 
 import numpy as np
 
+from hydroarm.actuators import ArmActuators
 from hydroarm.arm import load_arm
 from hydroarm.control import (
     Command,
@@ -77,4 +85,49 @@ def run() -> dict[str, float]:
         Command(z, Diagnostics(q, q, q, q, q, q, np.zeros(3, bool)))
 
     out |= _stats("control.interface.records", _timings_us(records))
+    out |= _controllers()
+    return out
+
+
+def _samples(arm, acts, n: int = _N, dt: float = 1e-3):
+    """n (t, Measurement, Reference) of tracking on the Sec. 4 sine reference (module docstring)."""
+    rng = np.random.default_rng(4)
+    amp = np.radians([60.0, 40.0, 60.0])
+    off = np.radians([0.0, 60.0, 90.0])
+    w = np.pi / 5.0
+    out = []
+    for k in range(n):
+        t = k * dt
+        a = w * t - np.pi / 2.0
+        q_d, qd_d, qdd_d = off + amp * np.sin(a), amp * w * np.cos(a), -amp * w * w * np.sin(a)
+        q = q_d + 0.003 * np.sin(7.0 * t + np.arange(3))
+        qd = qd_d + 0.02 * np.cos(7.0 * t + np.arange(3))
+        p = acts.initial_pressures(q, arm.gravity(q)) + rng.normal(0.0, 2e4, 6)
+        out.append((t, Measurement(t, q, qd, p), Reference(q_d, qd_d, qdd_d)))
+    return out
+
+
+def _controllers() -> dict[str, float]:
+    from hydroarm.control.registry import CONTROLLERS, make_controller
+
+    arm = load_arm()
+    acts = ArmActuators.paper()
+    samples = _samples(arm, acts)
+    out: dict[str, float] = {}
+    clock = time.perf_counter_ns
+    for name in CONTROLLERS:
+        ctrl = make_controller(name, arm=load_arm(), actuators=ArmActuators.paper(), dt=1e-3, preset="hydroarm")
+        update = ctrl.update
+        ctrl.reset()
+        for t, m, r in samples[:500]:  # warm-up: compiles the kernels
+            update(t, m, r)
+        ctrl.reset()
+        times = np.empty(len(samples))
+        for i, (t, m, r) in enumerate(samples):
+            t0 = clock()
+            update(t, m, r)
+            times[i] = clock() - t0
+        times /= 1e3
+        out[f"control.{name}.update.median_us"] = float(np.median(times))
+        out[f"control.{name}.update.p99_us"] = float(np.percentile(times, 99))
     return out

@@ -1,12 +1,19 @@
-"""hydroarm.control: the controller interface, the fuzzy engine and the disturbance observer.
+"""hydroarm.control: the controller interface, the fuzzy engine, the disturbance observer and the
+controllers (paper Sec. 3).
 
 - :mod:`~hydroarm.control.interface`: :class:`Measurement`, :class:`Reference`,
   :class:`Command`, :class:`Diagnostics` and the abstract :class:`Controller`.
 - :mod:`~hydroarm.control.fuzzy`: Mamdani two-input systems loaded from TOML (paper Sec. 3.2,
   Tables 1 and 2), :func:`load_fls1`, :func:`load_fls2`.
 - :mod:`~hydroarm.control.observer`: the nonlinear disturbance observer (Sec. 3.3).
+- :mod:`~hydroarm.control.bsmc`, :mod:`~hydroarm.control.fbsmc`, :mod:`~hydroarm.control.afbsmc`,
+  :mod:`~hydroarm.control.pid`: the controllers; :mod:`~hydroarm.control.gains`: gains and presets;
+  :mod:`~hydroarm.control.registry`: :data:`CONTROLLERS`, :data:`PRESETS`, :func:`make_controller`.
 """
 
+from hydroarm.control.afbsmc import AFBSMC
+from hydroarm.control.bsmc import BSMC
+from hydroarm.control.fbsmc import FBSMC
 from hydroarm.control.fuzzy import (
     FuzzySet,
     FuzzySystem,
@@ -15,6 +22,7 @@ from hydroarm.control.fuzzy import (
     load_fls1,
     load_fls2,
 )
+from hydroarm.control.gains import GAIN_KEYS, GAIN_PRESETS, Gains, inner_loop_spectral_radius
 from hydroarm.control.interface import (
     DIAGNOSTIC_FIELDS,
     Command,
@@ -24,19 +32,32 @@ from hydroarm.control.interface import (
     Reference,
 )
 from hydroarm.control.observer import DisturbanceObserver
+from hydroarm.control.pid import JointPID
+from hydroarm.control.registry import CONTROLLERS, PRESETS, make_controller
 
 __all__ = [
-    "DIAGNOSTIC_FIELDS",
+    "AFBSMC",
+    "BSMC",
+    "CONTROLLERS",
     "Command",
     "Controller",
+    "DIAGNOSTIC_FIELDS",
     "Diagnostics",
     "DisturbanceObserver",
+    "FBSMC",
     "FuzzySet",
     "FuzzySystem",
     "FuzzyVariable",
+    "GAIN_KEYS",
+    "GAIN_PRESETS",
+    "Gains",
     "JointFuzzySystems",
+    "JointPID",
     "Measurement",
+    "PRESETS",
     "Reference",
+    "inner_loop_spectral_radius",
     "load_fls1",
     "load_fls2",
+    "make_controller",
 ]

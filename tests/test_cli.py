@@ -75,3 +75,19 @@ def test_unwritable_output_folder(tmp_path):
     proc = cli("run", "paper-sim-sine", "--set", "duration=0.01", "--out", str(f / "sub"))
     assert proc.returncode == 2, proc.stderr
     assert "cannot create output folder" in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
+
+
+def test_play_exports_standalone_html(tmp_path):
+    from hydroarm.sim import load_scenario, simulate
+    from tests.sim.helpers import JointPD
+
+    sc = load_scenario("paper-sim-sine", overrides={"duration": 0.5})
+    simulate(sc, progress=False, controller=JointPD(sc.dt_control)).save(tmp_path / "run")
+    html = tmp_path / "run.html"
+    proc = cli("play", str(tmp_path / "run"), "--html", str(html), "--fps", "20")
+    assert proc.returncode == 0, proc.stderr
+    text = html.read_text()
+    assert len(text) > 50_000 and "<html" in text.lower()
+    assert "http://" not in text.split("<script", 1)[0]  # no external resources before the scripts
+    bad = cli("play", str(tmp_path / "run"), "--speed", "0")
+    assert bad.returncode == 2 and "--speed must be > 0" in bad.stderr

@@ -49,7 +49,9 @@ def compute_metrics(result) -> dict:
         "rms_voltage_V": _rms(u).tolist(),
         "saturation_fraction": np.mean(s["saturated"], axis=0).tolist() if len(t) else [0.0] * 3,
         "chattering_V_per_s": (np.abs(np.diff(u, axis=0)).sum(axis=0) / duration).tolist() if len(t) > 1 else [0.0] * 3,
-        "observer_error_rms_Nm": _rms(s["d_hat"] - s["tau_load"]).tolist(),
+        # only for controllers with an observer (d̂ not identically zero)
+        "observer_error_rms_Nm": (_rms(s["d_hat"] - s["tau_load"]).tolist() if np.any(s["d_hat"] != 0.0)
+                                  else None),
     }
     m["rmse_deg"] = np.degrees(m["rmse_rad"]).tolist()
     m["max_abs_error_deg"] = np.degrees(m["max_abs_error_rad"]).tolist()
@@ -79,6 +81,10 @@ def compute_metrics(result) -> dict:
     return m
 
 
+def _fmt_mean(values) -> str:
+    return "—" if values is None else f"{np.mean(values):.2f}"
+
+
 def metrics_table(metrics: dict[str, dict]) -> str:
     """A Markdown table comparing controllers (name → :func:`compute_metrics` output)."""
     lines = [
@@ -92,7 +98,7 @@ def metrics_table(metrics: dict[str, dict]) -> str:
             f"| {name} | {rm[0]:.3f} | {rm[1]:.3f} | {rm[2]:.3f} | {np.degrees(m['rmse_overall_rad']):.3f} "
             f"| {max(m['max_abs_error_deg']):.3f} | {np.mean(m['rms_voltage_V']):.2f} "
             f"| {100 * np.mean(m['saturation_fraction']):.1f} | {np.mean(m['chattering_V_per_s']):.0f} "
-            f"| {np.mean(m['observer_error_rms_Nm']):.2f} | {m['status']} |")
+            f"| {_fmt_mean(m['observer_error_rms_Nm'])} | {m['status']} |")
     segs = next(iter(metrics.values()))["segments"]
     if len(segs) > 1:
         head = " | ".join(f"{s['t_start_s']:g}–{s['t_end_s']:.3g} s, {s['payload_kg']:g} kg" for s in segs)

@@ -43,6 +43,8 @@ class Plant:
         self._qs = np.zeros(3)
         self._vs = np.zeros(3)
         self._tau = np.zeros(3)
+        self._a1 = np.array([a.area_1 for a in actuators.actuators])
+        self._a2 = np.array([a.area_2 for a in actuators.actuators])
 
     def initial_state(self, q, qd, hold_torque=None) -> np.ndarray:
         """A state at (q, q̇) with chamber pressures that hold ``hold_torque`` (default: gravity)."""
@@ -55,14 +57,28 @@ class Plant:
         return x
 
     def torques(self, x) -> np.ndarray:
-        """Joint torques of the actuators minus joint friction and end-stop torques [N·m] at x."""
+        """Joint torques of the actuators minus joint friction and end-stop torques [N·m] at x
+        (the compiled kernel; :meth:`torques_reference` is the same in numpy)."""
+        x = np.ascontiguousarray(x, dtype=np.float64)
+        tau = np.empty(3)
+        _rk4.evaluate(x, np.zeros(3), self.prm, self.fric, self.spool, np.empty(3), np.empty(3), tau,
+                      np.empty(self.n - 6))
+        return tau
+
+    def torques_reference(self, x) -> np.ndarray:
+        """:meth:`torques` in plain numpy on the actuator layer's reference implementation."""
         q, v = np.asarray(x[0:3], float), np.asarray(x[3:6], float)
-        tau = self.actuators.joint_torques(q, v, x[6:12]) - self.fric[0:3] * v
+        tau = self.actuators.joint_torques_reference(q, v, x[6:12]) - self.fric[0:3] * v
         k, c = self.fric[9], self.fric[10]
         lo, hi = q - self.fric[3:6], q - self.fric[6:9]
         tau -= np.where(lo < 0, k * lo + np.where(v < 0, c * v, 0.0), 0.0)
         tau -= np.where(hi > 0, k * hi + np.where(v > 0, c * v, 0.0), 0.0)
         return tau
+
+    def actuator_forces(self, x) -> np.ndarray:
+        """x3 = A1 P1 − A2 P2 per actuator [N·m, N·m, N] at state x."""
+        p = x[6:12]
+        return self._a1 * p[0::2] - self._a2 * p[1::2]
 
     def acceleration(self, x) -> np.ndarray:
         """q̈ [rad/s²] at state x (ABA with the plant's current payload)."""

@@ -114,7 +114,7 @@ class ReferenceSection:
 @dataclass(frozen=True)
 class ControllerSection:
     name: str = field("afbsmc", doc="controller name (hydroarm.control.CONTROLLERS)")
-    preset: str = field("paper-sim", doc="gain preset (hydroarm.control presets)")
+    preset: str = field("hydroarm", doc="gain preset: paper-sim, paper-exp, hydroarm (docs/parameters.md)")
     gains: dict = field(default_factory=dict, doc="gain overrides, e.g. lambda = [60, 60, 50]")
     urdf: str = field("hydroarm.urdf", doc="the controller's nominal arm model (no payload)")
     voltage_limit: float = field(15.0, gt=0.0, unit="V", doc="valve command saturation (Sec. 4)")

@@ -151,7 +151,7 @@ def simulate(scenario, progress: bool = True, viz=False, controller=None, contro
             plant.step(x, u, dt, sub)
             _check(x, tk + sc.dt_control)
             if view is not None:
-                view.update(tk, x[0:3], q_d[k], arm.payload_kg)
+                view.update(tk, x[0:3], q_d[k], arm.payload_kg, force=(k == N - 1))
             if bar is not None:
                 bar.update(1)
     except SimulationDiverged as exc:
@@ -181,7 +181,10 @@ def _start_view(viz, arm, realtime):
         return viz
     from hydroarm.viz import LiveView
 
-    return LiveView.try_start(arm, realtime=realtime)
+    view = LiveView.try_start(arm, realtime=realtime)
+    if view is not None:
+        print(f"live view: {view.url}", file=sys.stderr, flush=True)
+    return view
 
 
 def _check(x, t):
@@ -209,7 +212,7 @@ def _log_sample(log, k, x, u, q_m, diag, plant, nominal, payload):
     log["u"][k] = u
     tau = plant.torques(x)
     log["tau"][k] = tau
-    log["x3"][k] = plant.actuators.actuator_forces(x[6:12])
+    log["x3"][k] = plant.actuator_forces(x)
     log["payload_kg"][k] = payload
     if nominal is not None:
         # true load torque: what the nominal model needs beyond the actuator torque (Eq. 1–2)

@@ -1,0 +1,229 @@
+"""Compiled hot path of the backstepping sliding mode controllers (private; Eq. 15–29).
+
+One numba call evaluates the whole control law of :mod:`hydroarm.control.bsmc` for the three
+joints with scalar arithmetic (small-array numpy costs more in call overhead than the maths at
+this size). It reads the nominal actuator parameters from the flat array
+``ArmActuators.packed_params`` (layout: :mod:`hydroarm.actuators.kernel`), so the actuator terms
+(x3, F1, F2, J_a of Eq. 15–16) are computed here without Python loops.
+
+``gains`` rows (each shape (3,), per joint): ``G_LAMBDA`` λ, ``G_PHI1`` φ1, ``G_K2`` K2,
+``G_GAMMA`` Γ, ``G_ETA2`` η2, ``G_PHI2`` φ2. ``scal``: ``S_DT`` dt [s], ``S_CF`` the low-pass
+coefficient 1 − exp(−2π f_c dt) of ẋ3d (1: raw difference), ``S_UMAX`` voltage limit [V],
+``S_FLOOR`` Remark 2's pressure floor [Pa], ``S_CORRECTED`` 1.0 for the −J_a s1 cross term,
+0.0 for the printed −s1. ``state`` rows: ``X_PREV`` x3d of the previous sample, ``X_DX3D`` the
+filtered ẋ3d, ``X_UPS`` υ2, ``X_FIRST`` (row 3, entry 0) 1.0 right after a reset. ``out`` rows:
+``O_U`` U [V], ``O_S1``, ``O_S2``, ``O_X3D``, ``O_SAT`` (1.0 if saturated), ``O_X3``, ``O_JA``,
+``O_DX3D``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from hydroarm.actuators.kernel import (
+    G_BETA,
+    G_PR,
+    G_PS,
+    I_A1,
+    I_A2,
+    I_D0,
+    I_D1,
+    I_D2,
+    I_KIND,
+    I_KQ,
+    I_V01,
+    I_V02,
+    I_YMAX,
+    I_YMIN,
+    NA,
+)
+
+G_LAMBDA, G_PHI1, G_K2, G_GAMMA, G_ETA2, G_PHI2 = range(6)
+N_GAINS = 6
+S_DT, S_CF, S_UMAX, S_FLOOR, S_CORRECTED = range(5)
+N_SCAL = 5
+X_PREV, X_DX3D, X_UPS, X_FIRST = range(4)
+N_STATE = 4
+O_U, O_S1, O_S2, O_X3D, O_SAT, O_X3, O_JA, O_DX3D = range(8)
+N_OUT = 8
+
+OK, BAD_INPUT, BAD_OUTPUT = 0, 1, 2
+
+
+@njit(cache=True, inline="always")
+def _sat(s, phi):
+    """sign(s) as printed (1 for s >= 0, −1 below) if phi == 0, else sat(s/phi)."""
+    if phi <= 0.0:
+        return 1.0 if s >= 0.0 else -1.0
+    x = s / phi
+    if x > 1.0:
+        return 1.0
+    if x < -1.0:
+        return -1.0
+    return x
+
+
+@njit(cache=True, inline="always")
+def _position(qi, prm, b):
+    """(y, J_a) of actuator block b (Eq. 3–4, 6), as hydroarm.actuators.kernel."""
+    if prm[b + I_KIND] == 0.0:
+        return qi, 1.0
+    d1 = prm[b + I_D1]
+    d2 = prm[b + I_D2]
+    L = math.sqrt(d1 * d1 + d2 * d2 + 2.0 * d1 * d2 * math.cos(qi))
+    return L - prm[b + I_D0], -d1 * d2 * math.sin(qi) / L
+
+
+@njit(cache=True, inline="always")
+def _terms(i, qi, p1, p2, prm, floor):
+    """(x3, F1, F2 for U >= 0, F2 for U < 0, J_a) of actuator i (Eq. 15–16, Remark 2)."""
+    b = i * NA
+    y, ja = _position(qi, prm, b)
+    a1 = prm[b + I_A1]
+    a2 = prm[b + I_A2]
+    w1 = y - prm[b + I_YMIN]
+    w2 = prm[b + I_YMAX] - y
+    v1 = prm[b + I_V01] + a1 * (w1 if w1 > 0.0 else 0.0)
+    v2 = prm[b + I_V02] + a2 * (w2 if w2 > 0.0 else 0.0)
+    beta = prm[G_BETA]
+    k1 = beta * a1 / v1  # κ1 = β A1 / V1
+    k2 = beta * a2 / v2  # κ2 = β A2 / V2
+    x3 = a1 * p1 - a2 * p2
+    f1 = -(k1 * a1 + k2 * a2) * ja  # Eq. 16
+    ps = prm[G_PS]
+    pr = prm[G_PR]
+    kq = prm[b + I_KQ]
+    # Eq. 16 with ξ_i ≥ k_q sqrt(floor) (Remark 2); branch U ≥ 0: supply → chamber 1
+    f2p = k1 * kq * math.sqrt(max(ps - p1, floor)) + k2 * kq * math.sqrt(max(p2 - pr, floor))
+    f2n = k1 * kq * math.sqrt(max(p1 - pr, floor)) + k2 * kq * math.sqrt(max(ps - p2, floor))
+    return x3, f1, f2p, f2n, ja
+
+
+@njit(cache=True)
+def actuator_terms(q, p, prm, floor, u_sign, out):
+    """out (4, 3) ← rows x3, F1, F2 (branch of u_sign), J_a: the terms of Eq. 15–16."""
+    for i in range(3):
+        x3, f1, f2p, f2n, ja = _terms(i, q[i], p[2 * i], p[2 * i + 1], prm, floor)
+        out[0, i] = x3
+        out[1, i] = f1
+        out[2, i] = f2p if u_sign[i] >= 0.0 else f2n
+        out[3, i] = ja
+
+
+@njit(cache=True)
+def joint_torques(q, p, prm, tau):
+    """tau (3,) ← J_a (A1 P1 − A2 P2): the joint torque the controller infers from pressures."""
+    for i in range(3):
+        b = i * NA
+        _, ja = _position(q[i], prm, b)
+        tau[i] = ja * (prm[b + I_A1] * p[2 * i] - prm[b + I_A2] * p[2 * i + 1])
+
+
+@njit(cache=True)
+def model_terms(M, C, G, qd, M_sym, n):
+    """M_sym ← M from its upper triangle (Pinocchio's CRBA fills only that), n ← C q̇ + G."""
+    for i in range(3):
+        for j in range(3):
+            M_sym[i, j] = M[i, j] if i <= j else M[j, i]
+        n[i] = G[i] + C[i, 0] * qd[0] + C[i, 1] * qd[1] + C[i, 2] * qd[2]
+
+
+@njit(cache=True)
+def finite(a):
+    for x in a:
+        if not math.isfinite(x):
+            return False
+    return True
+
+
+@njit(cache=True)
+def bsmc_step(q, qd, p, q_d, qd_d, qdd_d, M, C, G, K1, eta, d_ff, gains, scal, prm, state, out):
+    """One sample of Eq. 17–29 for the three joints (module docstring); returns a status code.
+
+    ``M`` is read from its upper triangle. ``K1`` [N·m·s/rad] and ``eta`` [N·m] are the outer
+    gains to use this sample (fixed, FLS 1, or FLS 1 + FLS 2); ``d_ff`` [N·m] is subtracted from
+    τ_d (feed-forward of the observed load torque; zeros for none).
+    """
+    if not (finite(q) and finite(qd) and finite(p) and finite(q_d) and finite(qd_d) and finite(qdd_d)):
+        return BAD_INPUT
+    dt = scal[S_DT]
+    cf = scal[S_CF]
+    umax = scal[S_UMAX]
+    floor = scal[S_FLOOR]
+    corrected = scal[S_CORRECTED] != 0.0
+    first = state[X_FIRST, 0] != 0.0
+    # Eq. 17–18: errors, sliding variable and reference states
+    e = np.empty(3)
+    ed = np.empty(3)
+    s1 = np.empty(3)
+    x2s = np.empty(3)
+    x2sd = np.empty(3)
+    for i in range(3):
+        lam = gains[G_LAMBDA, i]
+        e[i] = q[i] - q_d[i]
+        ed[i] = qd[i] - qd_d[i]
+        s1[i] = ed[i] + lam * e[i]
+        x2s[i] = qd_d[i] - lam * e[i]
+        x2sd[i] = qdd_d[i] - lam * ed[i]
+    for i in range(3):
+        # Eq. 21 (outer loop): τ_d = M ẋ2s + C x2s + G − K1 s1 − η sign(s1) − d_ff, x3d = τ_d / J_a
+        acc = G[i] - K1[i] * s1[i] - eta[i] * _sat(s1[i], gains[G_PHI1, i]) - d_ff[i]
+        for j in range(3):
+            m = M[i, j] if i <= j else M[j, i]
+            acc += m * x2sd[j] + C[i, j] * x2s[j]
+        x3, f1, f2p, f2n, ja = _terms(i, q[i], p[2 * i], p[2 * i + 1], prm, floor)
+        x3d = acc / ja
+        # ẋ3d: backward difference of x3d, first-order low-pass (zero on the first sample)
+        if first:
+            dx3d = 0.0
+            ups = 0.0
+        else:
+            raw = (x3d - state[X_PREV, i]) / dt
+            dx3d = state[X_DX3D, i] + cf * (raw - state[X_DX3D, i])
+            ups = state[X_UPS, i]
+        # Eq. 24, 29 (inner loop)
+        s2 = x3 - x3d
+        cross = ja * s1[i] if corrected else s1[i]
+        gam = gains[G_GAMMA, i]
+        base = (dx3d - f1 * qd[i] - gains[G_K2, i] * s2 - cross
+                - gains[G_ETA2, i] * _sat(s2, gains[G_PHI2, i]))
+        ups_new = ups + dt * s2  # υ2 = ∫ s2 dt, rectangle rule with the current sample
+        num = base - gam * ups_new
+        u = num / (f2p if num >= 0.0 else f2n)  # F2 > 0, so sign(U) = sign(num) picks ξ's branch
+        sat = 0.0
+        if u > umax or u < -umax:
+            sat = 1.0
+            # anti-windup (conditional integration): integrating s2 moves U by −Γ dt s2 / F2.
+            # If this sample's step pushes U past the limit it is at, integrate only up to the
+            # υ2 that puts U on the limit (none of the step if U was past it already).
+            if gam > 0.0 and ((u > umax and s2 < 0.0) or (u < -umax and s2 > 0.0)):
+                lim = umax if u > 0.0 else -umax
+                ups_lim = (base - lim * (f2p if lim > 0.0 else f2n)) / gam
+                lo = ups if ups < ups_new else ups_new
+                hi = ups_new if ups < ups_new else ups
+                if lo <= ups_lim <= hi:
+                    ups_new = ups_lim
+                else:
+                    ups_new = ups
+            if u > umax:
+                u = umax
+            elif u < -umax:
+                u = -umax
+        if not math.isfinite(u):
+            return BAD_OUTPUT
+        state[X_PREV, i] = x3d
+        state[X_DX3D, i] = dx3d
+        state[X_UPS, i] = ups_new
+        out[O_U, i] = u
+        out[O_S1, i] = s1[i]
+        out[O_S2, i] = s2
+        out[O_X3D, i] = x3d
+        out[O_SAT, i] = sat
+        out[O_X3, i] = x3
+        out[O_JA, i] = ja
+        out[O_DX3D, i] = dx3d
+    state[X_FIRST, 0] = 0.0
+    return OK

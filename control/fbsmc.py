@@ -1,0 +1,59 @@
+"""Fuzzy backstepping sliding mode control, FBSMC (paper Sec. 3.2; "FSMC" in Sec. 4).
+
+The BSMC of :mod:`hydroarm.control.bsmc` with the outer gains scheduled at every sample by
+fuzzy system 1 (Table 1): each joint's ``K1_i = FLS1_i(e_i, ė_i)`` [N·m·s/rad] and the robust
+gain ``η = K1 / 1000`` (``gains.eta_ratio``, paper: 1/1000) [N·m]. The fixed ``gains.K1`` and
+``gains.eta`` are not used. FLS 1 is a :class:`~hydroarm.control.fuzzy.JointFuzzySystems`
+(default: the shipped ``control/data/fls1_gain_k1.toml``; pass ``fls1=load_fls1(path)`` for a
+user's file). The inner loop, ẋ3d, anti-windup and boundary layers are BSMC's.
+
+References
+----------
+Truong et al., Appl. Sci. 9(16) 3290 (2019), Sec. 3.2, Table 1.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hydroarm.control.bsmc import BSMC
+from hydroarm.control.fuzzy import JointFuzzySystems, load_fls1
+from hydroarm.control.gains import Gains
+from hydroarm.errors import ParameterError
+
+__all__ = ["FBSMC"]
+
+
+def _check_fls(name: str, fls) -> JointFuzzySystems:
+    if not isinstance(fls, JointFuzzySystems) or fls.n_joints != 3:
+        raise ParameterError(f"{name} must be a JointFuzzySystems for 3 joints, got {fls!r}")
+    return fls
+
+
+class FBSMC(BSMC):
+    """BSMC with K1 from FLS 1 (Table 1) and η = eta_ratio·K1 (module docstring)."""
+
+    name = "fbsmc"
+
+    def __init__(self, arm, actuators, dt: float, gains: Gains | None = None, *, voltage_limit: float = 15.0,
+                 fls1: JointFuzzySystems | None = None) -> None:
+        super().__init__(arm, actuators, dt, gains, voltage_limit=voltage_limit)
+        self._fls1 = _check_fls("fls1", load_fls1() if fls1 is None else fls1)
+        self._eta_ratio = self.gains.eta_ratio
+        self._e = np.empty(3)
+        self._ed = np.empty(3)
+
+    @property
+    def fls1(self) -> JointFuzzySystems:
+        return self._fls1
+
+    def _fuzzy_k1(self, q, qd, reference) -> np.ndarray:
+        """K1 = FLS1(e, ė) per joint [N·m·s/rad] (MeasurementError on NaN)."""
+        e, ed = self._e, self._ed
+        np.subtract(q, reference.q_d, out=e)
+        np.subtract(qd, reference.qd_d, out=ed)
+        return self._fls1(e, ed)
+
+    def _outer_gains(self, measurement, reference, M, C, G):
+        K1 = self._fuzzy_k1(measurement.q, measurement.qd, reference)
+        return K1, self._eta_ratio * K1, K1, None, None, self._zero

@@ -1,0 +1,113 @@
+"""Joint PID on valve voltage: the baseline a user compares the sliding mode controllers against.
+
+Per joint i, with e = q − q_d and ė = q̇ − q̇_d::
+
+    u_i = −σ_i (kp_i e_i + ki_i ∫ e_i dt + kd_i ė_i),   σ_i = sign(J_a,i(q_i))
+
+A positive valve command pushes the actuator position y positive (docs/architecture.md); for the
+rotary joints that turns q positive (J_a = 1), for the cylinder it closes the elbow
+(J_a3 < 0), so σ3 = −1 over the hinge's range. σ comes from the nominal actuator model at the
+measured angle. No model of the arm is used; ``model_arm`` is kept so the simulator can log the
+true load torque. The command is clipped to ±voltage_limit [V]; anti-windup by conditional
+integration: ∫e is held while the valve is saturated and integrating would push it further.
+The integral is a rectangle rule with the current sample.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from hydroarm.actuators.kernel import actuator_positions
+from hydroarm.control.gains import Gains
+from hydroarm.control.interface import Command, Controller, Diagnostics, Measurement, Reference
+from hydroarm.errors import MeasurementError, ParameterError
+
+__all__ = ["JointPID"]
+
+_isfinite = math.isfinite
+
+
+class JointPID(Controller):
+    """Independent joint PID controllers on the valve voltages (module docstring).
+
+    Uses ``gains.kp`` [V/rad], ``gains.ki`` [V/(rad·s)], ``gains.kd`` [V·s/rad].
+    """
+
+    name = "pid"
+
+    def __init__(self, arm, actuators, dt: float, gains: Gains | None = None, *, voltage_limit: float = 15.0) -> None:
+        super().__init__(dt)
+        if gains is None:
+            gains = Gains.preset("paper-sim")
+        if not isinstance(gains, Gains):
+            raise ParameterError(f"{type(self).__name__}: gains must be a Gains, got {type(gains).__name__}")
+        voltage_limit = float(voltage_limit)
+        if not (math.isfinite(voltage_limit) and voltage_limit > 0.0):
+            raise ParameterError(f"voltage_limit must be finite and > 0 [V], got {voltage_limit!r}")
+        prm = getattr(actuators, "packed_params", None)
+        if prm is None:
+            raise ParameterError(f"actuators must be a hydroarm.actuators.ArmActuators, got {type(actuators).__name__}")
+        self._arm = arm
+        self._actuators = actuators
+        self._prm = np.ascontiguousarray(prm, dtype=np.float64)
+        self._gains = gains
+        self._voltage_limit = voltage_limit
+        self._kp, self._ki, self._kd = gains.kp, gains.ki, gains.kd
+        self._integral = [0.0, 0.0, 0.0]
+        self._tau = np.zeros(3)
+        self._y = np.zeros(3)
+        self._ja = np.zeros(3)
+
+    @property
+    def model_arm(self):
+        return self._arm
+
+    @property
+    def gains(self) -> Gains:
+        return self._gains
+
+    @property
+    def voltage_limit(self) -> float:
+        return self._voltage_limit
+
+    @property
+    def integral(self) -> np.ndarray:
+        """∫ e dt per joint [rad·s] (a copy)."""
+        return np.array(self._integral)
+
+    def reset(self) -> None:
+        self._integral = [0.0, 0.0, 0.0]
+
+    def update(self, t: float, measurement: Measurement, reference: Reference) -> Command:
+        q = measurement.q.tolist()
+        qd = measurement.qd.tolist()
+        qr = reference.q_d.tolist()
+        qdr = reference.qd_d.tolist()
+        if not all(map(_isfinite, q + qd + qr + qdr)):
+            raise MeasurementError(f"{self.name}: non-finite input at t = {t!r} [s]: q={q}, qd={qd}, "
+                                   f"q_d={qr}, qd_d={qdr}")
+        actuator_positions(measurement.q, self._prm, self._y, self._ja)
+        ja = self._ja.tolist()
+        umax, dt = self._voltage_limit, self.dt
+        u = [0.0, 0.0, 0.0]
+        sat = [False, False, False]
+        for i in range(3):
+            sigma = 1.0 if ja[i] >= 0.0 else -1.0
+            e = q[i] - qr[i]
+            ed = qd[i] - qdr[i]
+            old = self._integral[i]
+            new = old + dt * e
+            v = -sigma * (self._kp[i] * e + self._ki[i] * new + self._kd[i] * ed)
+            if v > umax or v < -umax:
+                # the integral's step moves u by −σ ki dt e; hold it if that deepens the saturation
+                if (v > umax and -sigma * e > 0.0) or (v < -umax and -sigma * e < 0.0):
+                    new = old
+                    v = -sigma * (self._kp[i] * e + self._ki[i] * new + self._kd[i] * ed)
+                if v > umax or v < -umax:
+                    sat[i] = True
+                    v = umax if v > 0.0 else -umax
+            self._integral[i] = new
+            u[i] = v
+        return Command(np.array(u), Diagnostics(saturated=np.array(sat)))

@@ -1,0 +1,413 @@
+"""The real-time control loop: one rig, one controller, a fixed rate, and a safe end every time.
+
+``run_loop(rig, controller, reference, rate_hz=1000, duration=…)`` runs period k at the absolute
+deadline ``t0 + k·T`` (:class:`~hydroarm.rig.timing.Pacer`: sleep, then spin the last 0.2 [ms];
+no drift). Each period:
+
+1. wait for the deadline (``clock = "wall"``), or for the rig's next sample (``"rig"``: the read
+   blocks on the hardware clock), or not at all (``"simulated"`` without ``realtime``);
+2. ``read()`` the rig; 3. ``controller.update(t_k, measurement, reference_k)``;
+4. the :class:`~hydroarm.rig.safety.SafetyMonitor` checks the measurement (soft joint limits,
+   velocity, pressure, tracking error) and shapes the command (clamp, slew rate);
+5. ``write()`` the command; 6. the :class:`~hydroarm.rig.safety.Watchdog` counts stale
+   measurements and late periods (whose read-to-write work took longer than a period); 7. the sample is logged (:class:`~hydroarm.rig.logger.RunLog`)
+   and offered to the live view (:class:`~hydroarm.rig.live.LiveFeed`).
+
+A period whose command is written after the next deadline is a **missed deadline**; when the loop
+falls a whole period behind it skips the periods it lost (counted as missed) rather than running
+them late back to back, so the reference stays on wall-clock time. (A paced ``"simulated"`` rig
+is the exception: its plant advances only when the loop runs, so late periods run late.) "Compute" is steps 3–4 (the
+controller and the safety monitor), "cycle" is steps 2–5.
+
+The run ends, always through ``rig.safe_stop()`` (0 V), when: the duration is reached
+(``completed``); a safety limit or the watchdog trips, or SIGINT/SIGTERM or ``stop_event``
+arrives (``stopped``); the rig fails (``fault``: lost connection, driver error, a non-finite
+command); or an unexpected exception is raised (``error``, re-raised after the safe stop and the
+log are written). The :class:`LoopReport` gives the reason and the timing statistics, and the
+log folder opens with ``hydroarm.load_result``. The garbage collector is paused during the loop
+(a collection can take milliseconds).
+"""
+
+from __future__ import annotations
+
+import gc
+import math
+import os
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from hydroarm.control.interface import Reference
+from hydroarm.errors import HydroarmError, ParameterError, RigError
+from hydroarm.rig.safety import SafetyLimits, SafetyMonitor, Watchdog
+from hydroarm.rig.signals import StopSignals
+from hydroarm.rig.timing import Pacer, realtime_priority, timing_summary
+
+__all__ = ["LOG_COLUMNS", "LoopReport", "run_loop"]
+
+#: Series of a rig log (hydroarm.sim.result.SERIES plus loop timing); width 0 = 1-D.
+LOG_COLUMNS: dict[str, int] = {
+    "t": 0, "q": 3, "qd": 3, "q_meas": 3, "qd_meas": 3, "q_d": 3, "qd_d": 3, "qdd_d": 3, "u": 3,
+    "u_controller": 3, "p": 6, "x3": 3, "x3d": 3, "tau": 3, "d_hat": 3, "tau_load": 3, "K1": 3, "Km": 3,
+    "s1": 3, "s2": 3, "saturated": 3, "payload_kg": 0, "ee": 3, "ee_d": 3,
+    "t_meas": 0, "fresh": 0, "wake_late_s": 0, "compute_s": 0, "cycle_s": 0,
+}
+_DIAG = ("x3d", "d_hat", "K1", "Km", "s1", "s2", "saturated")
+
+
+@dataclass
+class LoopReport:
+    """What happened in a run: how it ended, its timing, the watchdog and safety counters."""
+
+    status: str  # "completed" | "stopped" | "fault" | "error"
+    reason: str
+    samples: int  # periods executed
+    periods: int  # periods elapsed (executed + skipped)
+    rate_hz: float
+    clock: str
+    paced: bool
+    wall_s: float
+    safe: bool  # the rig's last command was the safe one
+    timing: dict = field(default_factory=dict)
+    watchdog: dict = field(default_factory=dict)
+    safety: dict = field(default_factory=dict)
+    rig: dict = field(default_factory=dict)
+    tracking: dict = field(default_factory=dict)
+    log_dir: str | None = None
+
+    @property
+    def completed(self) -> bool:
+        return self.status == "completed"
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    def summary(self) -> str:
+        """A few lines for a terminal, numbers with their units."""
+        tm = self.timing
+        lines = [f"{self.status}: {self.reason}",
+                 f"samples {self.samples} of {self.periods} periods at {self.rate_hz:g} [Hz] "
+                 f"({self.clock} clock, {'paced' if self.paced else 'not paced'}), wall {self.wall_s:.2f} [s]"]
+        if tm:
+            lines.append(f"compute p50 {tm['compute_p50_us']:.1f} p99 {tm['compute_p99_us']:.1f} max "
+                         f"{tm['compute_max_us']:.1f} [us]; cycle p99 {tm['cycle_p99_us']:.1f} [us]; "
+                         f"wake late p99 {tm['wake_late_p99_us']:.1f} [us]; period jitter std "
+                         f"{tm['period_jitter_std_us']:.1f} max {tm['period_jitter_max_us']:.1f} [us]")
+            lines.append(f"missed deadlines {tm['missed_deadlines']} ({tm['missed_deadlines_pct']:.3f} [%])")
+        wd = self.watchdog
+        if wd:
+            lines.append(f"stale reads {wd['stale_reads']} (longest run {wd['max_consecutive_stale']}), late periods "
+                         f"{wd['late_computes']} (longest run {wd['max_consecutive_late']})")
+        if self.rig:
+            lines.append("rig: " + ", ".join(f"{k} {v}" for k, v in self.rig.items()))
+        if self.tracking:
+            tr = self.tracking
+            lines.append("tracking RMSE " + ", ".join(f"{x:.3f}" for x in tr["rmse_deg"]) + " [deg], max |e| "
+                         + ", ".join(f"{x:.3f}" for x in tr["max_abs_error_deg"]) + " [deg]")
+        lines.append(f"safe state: {'yes' if self.safe else 'NOT CONFIRMED'}"
+                     + (f"; log {self.log_dir}" if self.log_dir else ""))
+        return "\n".join(lines)
+
+
+class _ReferenceSource:
+    """Reference k from a held Reference, a (q_d, qd_d, qdd_d) table, or a function of t."""
+
+    def __init__(self, reference, period: float) -> None:
+        self.period = period
+        self.fixed = self.table = self.fn = None
+        if isinstance(reference, Reference):
+            self.fixed = reference
+        elif callable(reference):
+            self.fn = reference
+        elif isinstance(reference, (tuple, list)) and len(reference) == 3:
+            arrays = [np.asarray(a, dtype=np.float64) for a in reference]
+            if any(a.ndim != 2 or a.shape[1] != 3 or len(a) != len(arrays[0]) or len(a) == 0 for a in arrays):
+                raise ParameterError("reference table: need three arrays of the same shape (N, 3), got shapes "
+                                     f"{[a.shape for a in arrays]}")
+            self.table = arrays
+        else:
+            raise ParameterError(f"reference must be a Reference, a (q_d, qd_d, qdd_d) table or a function of t, "
+                                 f"got {type(reference).__name__}")
+
+    def __call__(self, k: int) -> Reference:
+        if self.fixed is not None:
+            return self.fixed
+        if self.fn is not None:
+            return self.fn(k * self.period)
+        i = min(k, len(self.table[0]) - 1)
+        return Reference(self.table[0][i], self.table[1][i], self.table[2][i])
+
+
+def _columns_slices():
+    out, col = {}, 0
+    for name, w in LOG_COLUMNS.items():
+        out[name] = col if w == 0 else slice(col, col + w)
+        col += max(1, w)
+    return out
+
+
+def _current_scheduler():
+    try:
+        return os.sched_getscheduler(0), os.sched_getparam(0).sched_priority
+    except (AttributeError, OSError):
+        return None
+
+
+def _restore_scheduler(before) -> None:
+    if before is None:
+        return
+    try:
+        if (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority) != before:
+            os.sched_setscheduler(0, before[0], os.sched_param(before[1]))
+    except (AttributeError, OSError):
+        pass
+
+
+def _warm_up(rig, controller, ref, monitor, n: int = 50) -> None:
+    """Run the controller and the safety check ``n`` times on one measurement (first calls of
+    compiled code can take milliseconds); the rig is read once and never written."""
+    m = rig.read()
+    for _ in range(n):
+        cmd = controller.update(0.0, m, ref)
+        monitor.check_measurement(m.q, m.qd, m.p, ref.q_d)
+        monitor.shape_command(np.asarray(cmd.u, dtype=np.float64))
+    monitor.reset()
+
+
+def run_loop(rig, controller, reference, *, rate_hz: float = 1000.0, duration: float | None = None,
+             samples: int | None = None, limits: SafetyLimits | None = None, log_dir: str | Path | None = None,
+             scenario=None, payload_kg=None, arm=None, viz=None, realtime: bool | None = None,
+             handle_signals: bool = True, stop_event=None, chunk_s: float = 1.0, meta: dict | None = None,
+             files: dict[str, str] | None = None, warmup: int = 50, rt_priority: int | None = None,
+             spin_s: float = 2e-4) -> LoopReport:
+    """Run ``controller`` on ``rig`` at ``rate_hz`` for ``duration`` [s] (or ``samples`` periods).
+
+    ``reference``: a :class:`~hydroarm.control.Reference` to hold, a table ``(q_d, qd_d, qdd_d)``
+    of shape (N, 3) sampled at the loop rate (see :func:`hydroarm.rig.reference.reference_table`;
+    the last row is held past its end), or a function ``t -> Reference``.
+    ``limits``: :class:`SafetyLimits` (default: the rig TOML defaults). ``log_dir``: write the run
+    log there (``scenario`` supplies its ``scenario.toml`` and payload schedule, ``files`` extra
+    text files such as ``rig.toml``). ``payload_kg``: logged payload, a number or a function of t.
+    ``arm``: fills the end-effector series of the log at the end. ``viz``: a
+    :class:`~hydroarm.rig.live.LiveFeed` (or True to start one on ``arm``). ``realtime``: pace a
+    ``"simulated"`` rig to wall time (default False; wall- and rig-clocked rigs are always paced).
+    ``stop_event``: a ``threading.Event`` that stops the run like SIGINT. ``warmup``: controller
+    updates on the first measurement before the run (compiles kernels, fills caches), followed by
+    ``controller.reset()``; nothing is written to the rig. ``rt_priority``: run the loop under
+    SCHED_FIFO at this priority where the OS allows it (restored after; see
+    :func:`hydroarm.rig.timing.realtime_priority`). ``spin_s``: busy-wait this long before each
+    deadline instead of sleeping (longer keeps the CPU's caches warm for the controller, at the
+    cost of CPU time).
+    """
+    rate_hz = float(rate_hz)
+    if not (math.isfinite(rate_hz) and rate_hz > 0.0):
+        raise ParameterError(f"rate_hz must be finite and > 0 [Hz], got {rate_hz!r}")
+    T = 1.0 / rate_hz
+    if samples is None:
+        if duration is None:
+            raise ParameterError("run_loop needs a duration [s] or a number of samples")
+        samples = int(round(float(duration) * rate_hz))
+    N = int(samples)
+    if N < 1:
+        raise ParameterError(f"a run needs at least one period, got {N} samples")
+    if abs(controller.dt - T) > 1e-9 * T + 1e-12:
+        raise ParameterError(f"controller period dt = {controller.dt:g} [s] differs from the loop period "
+                             f"{T:g} [s] (rate_hz = {rate_hz:g})")
+    limits = limits or SafetyLimits.default()
+    ref_at = _ReferenceSource(reference, T)
+    if payload_kg is None and scenario is not None:
+        payload_kg = scenario.payload.mass_at
+    pay = payload_kg if callable(payload_kg) else (lambda t, m=float(payload_kg or 0.0): m)
+    monitor = SafetyMonitor(limits, T)
+    watchdog = Watchdog(T, limits.watchdog_periods, limits.late_periods)
+    opened_here = not rig.is_open
+    if opened_here:
+        rig.open()
+    paced = rig.clock == "wall" or (rig.clock == "simulated" and bool(realtime))  # the clock is known once open
+    rig_paced = rig.clock == "rig"
+    catch_up = rig.clock == "simulated"  # its plant only advances when the loop runs: never skip
+    truth = getattr(rig, "truth", None)
+    feed = viz
+    if viz is True:
+        from hydroarm.rig.live import LiveFeed
+
+        feed = LiveFeed(arm) if arm is not None else None
+    log = None
+    if log_dir is not None:
+        from hydroarm.rig.logger import RunLog
+
+        run_meta = dict(meta or {}, controller=getattr(controller, "name", type(controller).__name__),
+                        rig=rig.name, rig_clock=rig.clock, rate_hz=rate_hz, q_source="true (simulated rig)"
+                        if truth is not None else "measured (encoders)", source="hydroarm.rig.run_loop")
+        try:
+            log = RunLog(log_dir, LOG_COLUMNS, N, chunk_s=chunk_s,
+                         scenario_toml=scenario.to_toml() if scenario is not None else "", meta=run_meta, files=files)
+        except BaseException:
+            if opened_here:
+                rig.close()
+            raise
+    cols = _columns_slices()
+    c = cols  # short alias in the hot loop
+    wake_a = np.zeros(N)
+    late_a = np.zeros(N)
+    comp_a = np.zeros(N)
+    cyc_a = np.zeros(N)
+    err_a = np.zeros((N, 3))
+    status, reason = "completed", f"duration reached ({N} periods, {N * T:.3f} [s])"
+    pending_exc = None
+    missed = 0
+    i = 0  # periods executed
+    k = 0  # period index (time t_k = k·T)
+    if warmup:
+        _warm_up(rig, controller, ref_at(0), monitor, int(warmup))
+    controller.reset()
+    pacer = Pacer(T, spin_s=spin_s)
+    gc_was_enabled = gc.isenabled()
+    gc.collect()
+    gc.disable()
+    sched_before = _current_scheduler()
+    scheduler = realtime_priority(rt_priority)
+    wall0 = time.perf_counter()
+    prev_read = None
+    with StopSignals(handle_signals) as sig:
+        try:
+            pacer.start(lead=2 * T)
+            while k < N:
+                ref = ref_at(k)
+                skipped = 0
+                if paced:
+                    wake = pacer.wait(k)
+                    behind = int((wake - pacer.deadline(k)) // T)
+                    if behind >= 1 and catch_up:  # a simulated rig's time is its own: run late, count
+                        missed += 1
+                    elif behind >= 1:  # lost whole periods: skip them, keep wall-clock time
+                        skipped = min(behind, N - k)
+                        missed += skipped
+                        k += skipped
+                        if k >= N:
+                            break
+                        ref = ref_at(k)
+                    late = wake - pacer.deadline(k)
+                else:
+                    wake = time.perf_counter()
+                    late = 0.0
+                if sig.received is not None or (stop_event is not None and stop_event.is_set()):
+                    status = "stopped"
+                    reason = f"{sig.received or 'stop requested'} at t = {k * T:.3f} [s]"
+                    break
+                m = rig.read()
+                fresh = rig.fresh
+                t_read = time.perf_counter()
+                if rig_paced:  # the read waited for the hardware clock: that is the wake-up
+                    late = 0.0 if prev_read is None else max(0.0, (t_read - prev_read) - T)
+                    wake = t_read
+                tk = k * T
+                cmd = controller.update(tk, m, ref)
+                u = monitor.check(m, ref, cmd.u)
+                t_comp = time.perf_counter()
+                if u is None:
+                    rig.safe_stop()
+                    status, reason = "stopped", f"{monitor.reason} at t = {tk:.3f} [s]"
+                    u = np.zeros(3)
+                else:
+                    rig.write(u)
+                done = time.perf_counter()
+                if rig_paced:
+                    is_missed = prev_read is not None and (t_read - prev_read) > 1.5 * T
+                    prev_read = t_read
+                    overran = is_missed
+                else:
+                    is_missed = done > (pacer.deadline(k + 1) if paced else wake + T)
+                    overran = done - wake > T  # this period's own work took longer than a period
+                missed += is_missed
+                wake_a[i], late_a[i] = wake, late
+                comp_a[i], cyc_a[i] = t_comp - t_read, done - (t_read if rig_paced else wake)
+                err_a[i] = m.q - ref.q_d
+                if log is not None:
+                    r = log.rows[i]
+                    r[c["t"]] = tk
+                    if truth is not None:
+                        qt, vt = truth()
+                        r[c["q"]] = qt
+                        r[c["qd"]] = vt
+                    else:
+                        r[c["q"]] = m.q
+                        r[c["qd"]] = m.qd
+                    r[c["q_meas"]] = m.q
+                    r[c["qd_meas"]] = m.qd
+                    r[c["q_d"]] = ref.q_d
+                    r[c["qd_d"]] = ref.qd_d
+                    r[c["qdd_d"]] = ref.qdd_d
+                    r[c["u"]] = u
+                    r[c["u_controller"]] = cmd.u
+                    r[c["p"]] = m.p
+                    dg = cmd.diagnostics
+                    for name in _DIAG:
+                        r[c[name]] = getattr(dg, name)
+                    r[c["payload_kg"]] = pay(tk)
+                    r[c["t_meas"]] = m.t
+                    r[c["fresh"]] = fresh
+                    r[c["wake_late_s"]] = late
+                    r[c["compute_s"]] = comp_a[i]
+                    r[c["cycle_s"]] = cyc_a[i]
+                    log.commit(i + 1)
+                if feed is not None:
+                    feed.offer(tk, m.q, ref.q_d, pay(tk))
+                i += 1
+                k += 1
+                if status != "completed":
+                    break
+                why = watchdog.update(fresh, overran, skipped)
+                if why is not None:
+                    rig.safe_stop()
+                    status, reason = "stopped", f"{why} at t = {tk:.3f} [s]"
+                    break
+        except RigError as exc:
+            status, reason = "fault", f"rig: {exc} at t = {k * T:.3f} [s]"
+        except HydroarmError as exc:  # a non-finite command, a bad measurement
+            status, reason = "fault", f"{type(exc).__name__}: {exc} at t = {k * T:.3f} [s]"
+        except BaseException as exc:
+            status, reason = "error", f"{type(exc).__name__}: {exc} at t = {k * T:.3f} [s]"
+            pending_exc = exc
+        finally:
+            wall = time.perf_counter() - wall0
+            _restore_scheduler(sched_before)
+            if gc_was_enabled:
+                gc.enable()
+            rig.safe_stop()
+            safe = bool(rig.safe)
+            rig_stats = rig.stats()
+            if rig.safe_stop_error:
+                rig_stats["safe_stop_error"] = rig.safe_stop_error
+            if opened_here:
+                try:
+                    rig.close()
+                except Exception as exc:  # noqa: BLE001 - report, the run is over
+                    rig_stats["close_error"] = f"{type(exc).__name__}: {exc}"
+            if feed is not None:
+                feed.close()
+    elapsed = min(N, k) if status == "completed" else max(i, k)
+    timing = timing_summary(T, wake_a[:i], late_a[:i], comp_a[:i], cyc_a[:i], missed, max(elapsed, 1))
+    e = err_a[:i]
+    tracking = {}
+    if i:
+        tracking = {"rmse_deg": np.degrees(np.sqrt(np.mean(e**2, axis=0))).tolist(),
+                    "max_abs_error_deg": np.degrees(np.abs(e).max(axis=0)).tolist(),
+                    "error_source": "measured q − q_d"}
+    report = LoopReport(status=status, reason=reason, samples=i, periods=max(elapsed, i), rate_hz=rate_hz,
+                        clock=rig.clock, paced=paced or rig_paced, wall_s=wall, safe=safe,
+                        timing=dict(timing, scheduler=scheduler),
+                        watchdog=watchdog.stats(), safety=monitor.stats(), rig=rig_stats, tracking=tracking,
+                        log_dir=str(log.directory) if log is not None else None)
+    if log is not None:
+        extra = {}
+        if arm is not None and i:
+            s = log.series()
+            extra["ee"] = np.array([arm.ee_position(q) for q in s["q"]])
+            extra["ee_d"] = np.array([arm.ee_position(q) for q in s["q_d"]])
+        log.close(status, reason, meta={"loop_report": report.to_dict()}, series=extra)
+    if pending_exc is not None:
+        raise pending_exc
+    return report

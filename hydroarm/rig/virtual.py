@@ -1,0 +1,252 @@
+"""The virtual rig: the simulated bench in real time, served over UDP on loopback.
+
+``hydroarm rig virtual [--port P] [--scenario NAME]`` (:func:`serve_virtual`) runs a
+:class:`~hydroarm.rig.sim_rig.BenchModel` paced to the wall clock (one plant period per rig
+period, absolute deadlines) and speaks the protocol of :mod:`hydroarm.rig.protocol`: a client
+says HELLO, gets INFO, then receives one STATE per period and sends COMMANDs. It stands in for
+the bench: the controller sees only quantised sensors through the network and must answer in
+time. Each period the rig
+
+1. reads the datagrams waiting (at most 64), keeping the newest COMMAND of the current client;
+2. applies it if it arrived within ``hold`` (50 [ms]), else the safe command 0 V
+   (flag HOLD_EXPIRED); after BYE, 0 V at once (flag SAFE_BY_BYE);
+3. advances the plant one period and sends the STATE of the new sample.
+
+If the rig itself falls behind the wall clock it steps the plant up to 10 extra periods to catch
+up (flag OVERRUN) and re-bases its clock past that.
+
+:class:`FaultInjection` drops datagrams (either way, seeded) and stalls the outgoing states
+(held back for ``stall_ms`` once every ``stall_every_s``, then released together), for the
+loop's fault tests. Every run is bounded by ``duration`` or a stop signal.
+"""
+
+from __future__ import annotations
+
+import gc
+import math
+import socket
+import time
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+
+from hydroarm.errors import ParameterError, RigError
+from hydroarm.rig import protocol as P
+from hydroarm.rig.signals import StopSignals
+from hydroarm.rig.sim_rig import BenchModel
+from hydroarm.rig.timing import Pacer
+from hydroarm.rig.udp import check_loopback
+
+__all__ = ["DEFAULT_PORT", "DEFAULT_SCENARIO", "FaultInjection", "VirtualRig", "serve_virtual"]
+
+DEFAULT_PORT = 15700
+DEFAULT_SCENARIO = "paper-exp-sine-noload"
+_MAX_CATCH_UP = 10  # [periods] the plant is stepped at most this many extra times to catch up
+_RECV_PER_PERIOD = 64
+
+
+@dataclass(frozen=True)
+class FaultInjection:
+    """Faults the virtual rig injects (for tests): all off by default."""
+
+    drop: float = 0.0  # [-] probability that a datagram (either direction) is dropped
+    stall_ms: float = 0.0  # [ms] outgoing states held back this long ...
+    stall_every_s: float = 1.0  # [s] ... once every this often (first stall after one interval)
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.drop < 1.0:
+            raise ParameterError(f"FaultInjection.drop must be in [0, 1), got {self.drop!r}")
+        if not (math.isfinite(self.stall_ms) and self.stall_ms >= 0.0):
+            raise ParameterError(f"FaultInjection.stall_ms must be >= 0 [ms], got {self.stall_ms!r}")
+        if not (math.isfinite(self.stall_every_s) and self.stall_every_s > self.stall_ms * 1e-3):
+            raise ParameterError(f"FaultInjection.stall_every_s must exceed the stall, got {self.stall_every_s!r} [s]")
+
+    @property
+    def active(self) -> bool:
+        return self.drop > 0.0 or self.stall_ms > 0.0
+
+
+class VirtualRig:
+    """The bench of ``scenario`` served on ``host:port`` (port 0: any free port, see :attr:`port`)."""
+
+    def __init__(self, scenario, *, port: int = DEFAULT_PORT, host: str = "127.0.0.1", rate_hz: float | None = None,
+                 hold_s: float = 0.05, sim=None, faults: FaultInjection | None = None) -> None:
+        check_loopback(host)
+        if not (math.isfinite(hold_s) and hold_s > 0.0):
+            raise ParameterError(f"hold time must be > 0 [s], got {hold_s!r}")
+        self.scenario = scenario
+        self.hold_s = float(hold_s)
+        self.faults = faults or FaultInjection()
+        self.bench = BenchModel(scenario, sim, rate_hz)
+        self.period = self.bench.period
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        try:
+            self.sock.bind(("127.0.0.1" if host == "localhost" else host, int(port)))
+        except OSError as exc:
+            self.sock.close()
+            raise RigError(f"cannot serve the virtual rig on {host}:{port}: {exc.strerror or exc}") from None
+        self.sock.setblocking(False)
+        self.stats = {}
+
+    @property
+    def port(self) -> int:
+        return self.sock.getsockname()[1]
+
+    def close(self) -> None:
+        self.sock.close()
+
+    def __enter__(self) -> VirtualRig:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def serve(self, duration: float | None = None, stop_event=None, handle_signals: bool = False,
+              rt_priority: int | None = None) -> dict:
+        """Run until ``duration`` [s] of wall time, ``stop_event``, or (with ``handle_signals``)
+        SIGINT/SIGTERM. ``rt_priority``: ask for SCHED_FIFO at this priority. Returns counters
+        (periods, commands, drops, stalls, overruns, ...)."""
+        from hydroarm.rig.timing import realtime_priority
+
+        scheduler = realtime_priority(rt_priority)
+        bench, T, sock, faults = self.bench, self.period, self.sock, self.faults
+        rng = np.random.default_rng(faults.seed)
+        drop = faults.drop
+        stall_s = faults.stall_ms * 1e-3
+        n_max = math.inf if duration is None else int(round(duration / T))
+        st = dict(periods=0, commands=0, hellos=0, byes=0, bad_datagrams=0, dropped_in=0, dropped_out=0,
+                  stalls=0, delayed_states=0, overrun_periods=0, hold_expired_periods=0, states_sent=0)
+        client = None
+        u_cmd = np.zeros(3)
+        cmd_seq = None
+        last_cmd = -math.inf
+        bye = False
+        out_seq = 0
+        held: deque = deque()
+        pacer = Pacer(T)
+        t0 = pacer.start(0.0)
+        next_stall = t0 + faults.stall_every_s if stall_s > 0 else math.inf
+        stall_end = -math.inf
+        k = 0
+        gc_on = gc.isenabled()
+        gc.disable()
+        with StopSignals(handle_signals) as sig:
+            try:
+                while st["periods"] < n_max:
+                    if sig.received or (stop_event is not None and stop_event.is_set()):
+                        break
+                    now = pacer.wait(k)
+                    behind = int((now - pacer.deadline(k)) // T)
+                    # 1. commands
+                    for _ in range(_RECV_PER_PERIOD):
+                        try:
+                            data, addr = sock.recvfrom(256)
+                        except BlockingIOError:
+                            break
+                        except OSError:
+                            continue
+                        if drop and rng.random() < drop:
+                            st["dropped_in"] += 1
+                            continue
+                        try:
+                            kind, _flags, seq, body = P.decode(data)
+                        except P.ProtocolError:
+                            st["bad_datagrams"] += 1
+                            continue
+                        if kind == P.HELLO:
+                            client, cmd_seq, last_cmd, bye = addr, None, -math.inf, False
+                            st["hellos"] += 1
+                            enc = bench.encoders
+                            self._send(P.encode_info(out_seq, 1.0 / T, enc.counts_per_rev, enc.zero_rad, self.hold_s),
+                                       addr)
+                        elif addr != client:
+                            continue
+                        elif kind == P.COMMAND:
+                            if cmd_seq is None or P.seq_newer(seq, cmd_seq):
+                                u_cmd, cmd_seq, last_cmd, bye = body[0], seq, now, False
+                                st["commands"] += 1
+                        elif kind == P.BYE:
+                            bye, client, u_cmd = True, None, np.zeros(3)
+                            st["byes"] += 1
+                    # 2. hold, or the safe command
+                    flags = 0
+                    if bye:
+                        u, flags = np.zeros(3), P.FLAG_SAFE_BY_BYE
+                    elif now - last_cmd <= self.hold_s:
+                        u = u_cmd
+                    else:
+                        u, flags = np.zeros(3), P.FLAG_HOLD_EXPIRED
+                        st["hold_expired_periods"] += client is not None
+                    # 3. the plant, caught up with the wall clock if the rig fell behind
+                    steps = 1
+                    if behind >= 1:
+                        flags |= P.FLAG_OVERRUN
+                        st["overrun_periods"] += behind
+                        steps += min(behind, _MAX_CATCH_UP)
+                        if behind > _MAX_CATCH_UP:
+                            pacer.t0 += (behind - _MAX_CATCH_UP) * T  # give up the rest: re-base
+                    for _ in range(steps):
+                        bench.advance(u)
+                    k += steps
+                    st["periods"] += steps
+                    # 4. the state
+                    if client is not None:
+                        out_seq = (out_seq + 1) & 0xFFFFFFFF
+                        pkt = P.encode_state(out_seq, flags, cmd_seq or 0, bench.t, bench.counts(), bench.pressures(), u)
+                        if now >= next_stall:
+                            stall_end, next_stall = now + stall_s, next_stall + faults.stall_every_s
+                            st["stalls"] += 1
+                        if drop and rng.random() < drop:
+                            st["dropped_out"] += 1
+                        elif now < stall_end:
+                            held.append(pkt)
+                            st["delayed_states"] += 1
+                        else:
+                            while held:
+                                self._send(held.popleft(), client)
+                            self._send(pkt, client)
+                            st["states_sent"] += 1
+            finally:
+                if gc_on:
+                    gc.enable()
+        st["wall_s"] = time.perf_counter() - t0
+        st["scheduler"] = scheduler
+        st["stopped_by"] = sig.received or ("stop_event" if stop_event is not None and stop_event.is_set()
+                                            else "duration")
+        self.stats = st
+        return st
+
+    def _send(self, data: bytes, addr) -> None:
+        try:
+            self.sock.sendto(data, addr)
+        except OSError:
+            pass  # the client is gone or its buffer is full: the datagram is lost
+
+
+def serve_virtual(port: int = DEFAULT_PORT, scenario_name: str = DEFAULT_SCENARIO, duration: float | None = None, *,
+                  rate_hz: float | None = None, hold_ms: float = 50.0, faults: FaultInjection | None = None,
+                  overrides: dict | None = None, sim=None, start_at_limits: bool = False, rt_priority: int | None = None,
+                  announce=print) -> dict:
+    """Serve the virtual rig of ``scenario_name`` on 127.0.0.1:``port`` until ``duration`` [s]
+    (None: until SIGINT/SIGTERM). ``sim``: the bench's sensor model
+    (:class:`~hydroarm.rig.config.SimSection`); ``start_at_limits``: start at rest at the mechanical
+    limits like the bench. ``announce`` gets one line once the socket is bound (with the port,
+    useful with ``port = 0``) and one line of counters at the end. Returns the counters."""
+    from dataclasses import replace
+
+    from hydroarm.rig.config import SimSection
+    from hydroarm.sim import load_scenario
+
+    scenario = load_scenario(scenario_name, overrides)
+    sim = replace(sim or SimSection(), start_at_limits=bool(start_at_limits or (sim and sim.start_at_limits)))
+    with VirtualRig(scenario, port=port, rate_hz=rate_hz, hold_s=hold_ms * 1e-3, sim=sim, faults=faults) as rig:
+        f = rig.faults
+        extra = f"; faults: drop {f.drop:g}, stall {f.stall_ms:g} [ms] every {f.stall_every_s:g} [s]" if f.active else ""
+        announce(f"hydroarm rig virtual: serving {scenario.name} on udp://127.0.0.1:{rig.port} at "
+                 f"{1.0 / rig.period:g} [Hz], hold {hold_ms:g} [ms]{extra}")
+        st = rig.serve(duration, handle_signals=True, rt_priority=rt_priority)
+        announce("hydroarm rig virtual: stopped (" + st["stopped_by"] + "): " +
+                 ", ".join(f"{k} {v}" for k, v in st.items() if k != "stopped_by"))
+        return st
