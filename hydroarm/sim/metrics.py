@@ -2,8 +2,8 @@
 
 All errors are e = q − q_d [rad] (reported also in deg for reading). Per joint and overall RMSE
 and max |e| over the whole run and over each payload segment; peak error and recovery time after
-each payload change (time until |e| stays below 2× the segment's final RMSE... see
-``recovery_time``); RMS voltage; fraction of time in saturation; chattering index (total
+each payload change (time until the 0.1 s moving RMS error settles within 1.5× the segment's
+steady state, :func:`recovery_time`); RMS voltage; fraction of time in saturation; chattering index (total
 variation of u per second [V/s]); observer error RMS (d̂ − τ_load).
 """
 
@@ -18,19 +18,23 @@ def _rms(x, axis=0):
     return np.sqrt(np.mean(np.square(x), axis=axis)) if len(x) else np.full(np.shape(x)[1:], np.nan)
 
 
-def recovery_time(t, err, t0, threshold):
-    """Seconds after ``t0`` until every joint's |e| stays below ``threshold`` (NaN if never)."""
-    after = t >= t0
-    if not after.any():
+def recovery_time(t, err, window: int, tail: int) -> float:
+    """Seconds from ``t[0]`` (a payload change) until the error has settled: the moving RMS of each
+    joint's error over ``window`` samples stays below 1.5× that joint's RMS over the segment's last
+    ``tail`` samples (its steady state), from then to the segment's end. NaN if it never does."""
+    n = len(t)
+    if n < window + tail or n < 2:
         return float("nan")
-    ok = np.all(np.abs(err[after]) <= threshold, axis=1)
+    sq = np.square(err)
+    c = np.cumsum(np.vstack([np.zeros((1, err.shape[1])), sq]), axis=0)
+    mov = np.sqrt((c[window:] - c[:-window]) / window)  # mov[i]: samples i .. i+window-1
+    steady = np.sqrt(np.mean(sq[-tail:], axis=0))
+    ok = np.all(mov <= 1.5 * steady + 1e-6, axis=1)
     bad = np.nonzero(~ok)[0]
-    if len(bad) == 0:
-        return 0.0
-    last = bad[-1]
-    if last + 1 >= ok.size:
+    first_ok = 0 if len(bad) == 0 else bad[-1] + 1
+    if first_ok >= len(ok):
         return float("nan")
-    return float(t[after][last + 1] - t0)
+    return float(t[first_ok + window - 1] - t[0])
 
 
 def compute_metrics(result) -> dict:
@@ -73,9 +77,8 @@ def compute_metrics(result) -> dict:
         if a > 0:
             window = e[a:min(b, a + int(round(2.0 / dt)))]
             seg["peak_error_after_change_rad"] = np.abs(window).max(axis=0).tolist()
-            tail = e[max(a, b - int(round(1.0 / dt))):b]
-            threshold = max(2.0 * float(np.sqrt(np.mean(np.square(tail)))), 1e-4)
-            seg["recovery_time_s"] = recovery_time(t[a:b], e[a:b], float(t[a]), threshold)
+            seg["recovery_time_s"] = recovery_time(t[a:b], e[a:b], window=max(1, int(round(0.1 / dt))),
+                                                   tail=max(1, int(round(1.0 / dt))))
         segments.append(seg)
     m["segments"] = segments
     return m
