@@ -19,10 +19,15 @@ test: $(STAMP)
 	$(PY) -m pytest -q
 
 demo: $(STAMP)
-	$(VENV)/bin/hydroarm check-urdf urdf/hydroarm.urdf
+	$(VENV)/bin/hydroarm compare paper-sim-sine --out $(OUT)/paper-sim-sine
+	@echo
+	@echo 'figures: $(OUT)/paper-sim-sine/figures/   metrics table: $(OUT)/paper-sim-sine/metrics.md'
 
 bench: $(STAMP)
 	$(PY) benchmarks/run.py $(if $(ONLY),--only $(ONLY))
+
+reproduce: $(STAMP)
+	$(PY) tools/reproduce.py
 
 urdf: $(STAMP)
 	$(PY) -m hydroarm.urdf.generate

@@ -26,18 +26,22 @@ def add_parser(sub) -> None:
     v = rs.add_parser("virtual", help="serve a virtual rig over UDP on 127.0.0.1")
     v.add_argument("--port", type=int, default=15700, help="UDP port on 127.0.0.1 (default 15700; 0: any free port)")
     v.add_argument("--scenario", default="paper-exp-sine-noload",
-                   help="scenario whose plant, payload and initial pose the rig simulates (default paper-exp-sine-noload)")
+                   help="scenario whose plant, payload and initial pose the rig simulates "
+                        "(default paper-exp-sine-noload)")
     v.add_argument("--duration", type=float, default=None, metavar="S", help="stop after S seconds (default: Ctrl-C)")
     v.add_argument("--rate", type=float, default=None, metavar="HZ", help="rig rate (default 1 / dt_control)")
     v.add_argument("--hold-ms", type=float, default=50.0, metavar="MS",
                    help="hold the last command this long, then 0 V (default 50)")
-    v.add_argument("--drop", type=float, default=0.0, metavar="P", help="fault injection: drop datagrams with probability P")
-    v.add_argument("--stall-ms", type=float, default=0.0, metavar="MS", help="fault injection: hold states back MS ms ...")
+    v.add_argument("--drop", type=float, default=0.0, metavar="P",
+                   help="fault injection: drop datagrams with probability P")
+    v.add_argument("--stall-ms", type=float, default=0.0, metavar="MS",
+                   help="fault injection: hold states back MS ms ...")
     v.add_argument("--stall-every", type=float, default=1.0, metavar="S", help="... once every S seconds (default 1)")
     v.add_argument("--seed", type=int, default=0, help="fault injection seed")
     v.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="scenario override (repeatable)")
     v.add_argument("--start-at-limits", action="store_true",
-                   help="start at rest at the mechanical limits, like the bench (default: the scenario's initial state)")
+                   help="start at rest at the mechanical limits, like the bench "
+                        "(default: the scenario's initial state)")
     v.add_argument("--rt-priority", type=int, default=None, metavar="N",
                    help="run under the SCHED_FIFO real-time scheduler at priority N (1-99) where allowed")
 
@@ -45,13 +49,17 @@ def add_parser(sub) -> None:
     r.add_argument("rig_toml", metavar="RIG_TOML", help="rig TOML file, or a shipped config: bench, virtual, sim")
     r.add_argument("--scenario", required=True, help="scenario (reference, controller gains, payload schedule)")
     r.add_argument("--controller", default=None, help="controller name (default: the scenario's)")
-    r.add_argument("--duration", type=float, default=None, metavar="S", help="trajectory duration (default: the scenario's)")
+    r.add_argument("--duration", type=float, default=None, metavar="S",
+                   help="trajectory duration (default: the scenario's)")
     r.add_argument("--approach", type=float, default=None, metavar="S",
-                   help="time to move from the start pose to q_d(0) (default 2 s if they differ by > 1 deg or q_d starts moving)")
-    r.add_argument("--out", default=None, metavar="DIR", help="log folder (default <log.directory>/<time>-<scenario>-<controller>)")
+                   help="time to move from the start pose to q_d(0) "
+                        "(default 2 s if they differ by > 1 deg or q_d starts moving)")
+    r.add_argument("--out", default=None, metavar="DIR",
+                   help="log folder (default <log.directory>/<time>-<scenario>-<controller>)")
     r.add_argument("--viz", action="store_true", help="live MeshCat view (never delays the loop)")
     r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="scenario override (repeatable)")
-    r.add_argument("--rig-set", action="append", default=[], metavar="KEY=VALUE", help="rig config override (repeatable)")
+    r.add_argument("--rig-set", action="append", default=[], metavar="KEY=VALUE",
+                   help="rig config override (repeatable)")
     r.add_argument("--rt-priority", type=int, default=None, metavar="N",
                    help="run the loop under the SCHED_FIFO real-time scheduler at priority N (1-99) where allowed")
 
@@ -115,7 +123,8 @@ def _check(args) -> int:
                   f"{f'[{v.ao_min_v:g}, {v.ao_max_v:g}]':<16}{e.counter:<9}{e.counts_per_rev:>11}{e.direction:>5}"
                   f"{e.limit_angle_deg:>15.2f}")
         for i, pc in enumerate(n.pressures):
-            print(f"pressure {('P1', 'P2')[i % 2]}_{i // 2 + 1}: {pc.channel} ({pc.terminal}, {pc.min_v:g}..{pc.max_v:g} [V]) "
+            print(f"pressure {('P1', 'P2')[i % 2]}_{i // 2 + 1}: {pc.channel} ({pc.terminal}, "
+                  f"{pc.min_v:g}..{pc.max_v:g} [V]) "
                   f"p = {pc.offset_bar:g} + {pc.bar_per_volt:g}*v [bar]")
         if not n.pressures:
             print(f"no pressure sensors: chambers reported at {n.unsensed_pressure_bar:g} [bar]")

@@ -63,7 +63,8 @@ class ValveChannel:
         if self.scale == 0.0:
             raise ParameterError(f"scale: must be != 0 [V/V], got {self.scale!r}")
         if not self.ao_min_v < self.ao_max_v:
-            raise ParameterError(f"need ao_min_v < ao_max_v, got ao_min_v={self.ao_min_v:g} ao_max_v={self.ao_max_v:g} [V]")
+            raise ParameterError(f"need ao_min_v < ao_max_v, got ao_min_v={self.ao_min_v:g} "
+                                 f"ao_max_v={self.ao_max_v:g} [V]")
         if not self.ao_min_v <= self.offset_v <= self.ao_max_v:
             raise ParameterError(f"offset_v = {self.offset_v:g} [V] is outside [ao_min_v, ao_max_v] = "
                                 f"[{self.ao_min_v:g}, {self.ao_max_v:g}] [V]")
@@ -130,6 +131,7 @@ class NidaqSection:
     read_timeout_s: float = field(0.1, gt=0.0, unit="s", doc="longest wait for a sample")
     unsensed_pressure_bar: float = field(50.0, ge=0.0, unit="bar",
                                          doc="pressure reported for every chamber when no sensors are configured")
+    velocity_cutoff_hz: float = field(40.0, gt=0.0, unit="Hz", doc="velocity estimate low-pass")
     valves: tuple[ValveChannel, ...] = field(
         (ValveChannel("ao0"), ValveChannel("ao1"), ValveChannel("ao2")), length=3, doc="joints 1, 2, 3")
     encoders: tuple[EncoderChannel, ...] = field(
@@ -186,7 +188,8 @@ class SimSection:
     adc_bits: int = field(16, ge=1, le=32, doc="pressure ADC resolution")
     pressure_range_bar: tuple[float, ...] = field((0.0, 250.0), length=2, unit="bar", doc="sensor span")
     pressure_noise_bar: float = field(0.2, ge=0.0, unit="bar", doc="white noise std before the ADC")
-    latency_samples: int = field(1, ge=0, le=10, doc="command delay in periods (DAQ: written now, out at the next clock)")
+    latency_samples: int = field(1, ge=0, le=10,
+                                 doc="command delay in periods (DAQ: written now, out at the next clock)")
     velocity_cutoff_hz: float = field(40.0, gt=0.0, unit="Hz", doc="velocity estimate low-pass")
     start_at_limits: bool = field(False, doc="start at rest at the mechanical limits, like the bench "
                                              "(else at the scenario's initial state)")

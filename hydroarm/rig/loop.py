@@ -10,7 +10,8 @@ no drift). Each period:
 4. the :class:`~hydroarm.rig.safety.SafetyMonitor` checks the measurement (soft joint limits,
    velocity, pressure, tracking error) and shapes the command (clamp, slew rate);
 5. ``write()`` the command; 6. the :class:`~hydroarm.rig.safety.Watchdog` counts stale
-   measurements and late periods (whose read-to-write work took longer than a period); 7. the sample is logged (:class:`~hydroarm.rig.logger.RunLog`)
+   measurements and late periods (whose read-to-write work took longer than a period);
+   7. the sample is logged (:class:`~hydroarm.rig.logger.RunLog`)
    and offered to the live view (:class:`~hydroarm.rig.live.LiveFeed`).
 
 A period whose command is written after the next deadline is a **missed deadline**; when the loop
@@ -191,7 +192,7 @@ def run_loop(rig, controller, reference, *, rate_hz: float = 1000.0, duration: f
     log there (``scenario`` supplies its ``scenario.toml`` and payload schedule, ``files`` extra
     text files such as ``rig.toml``). ``payload_kg``: logged payload, a number or a function of t.
     ``arm``: fills the end-effector series of the log at the end. ``viz``: a
-    :class:`~hydroarm.rig.live.LiveFeed` (or True to start one on ``arm``). ``realtime``: pace a
+    :class:`~hydroarm.rig.live.LiveFeed` (or True to start one on ``arm``), closed at the end. ``realtime``: pace a
     ``"simulated"`` rig to wall time (default False; wall- and rig-clocked rigs are always paced).
     ``stop_event``: a ``threading.Event`` that stops the run like SIGINT. ``warmup``: controller
     updates on the first measurement before the run (compiles kernels, fills caches), followed by
@@ -230,24 +231,32 @@ def run_loop(rig, controller, reference, *, rate_hz: float = 1000.0, duration: f
     catch_up = rig.clock == "simulated"  # its plant only advances when the loop runs: never skip
     truth = getattr(rig, "truth", None)
     feed = viz
-    if viz is True:
-        from hydroarm.rig.live import LiveFeed
-
-        feed = LiveFeed(arm) if arm is not None else None
     log = None
-    if log_dir is not None:
-        from hydroarm.rig.logger import RunLog
+    try:
+        if viz is True:
+            from hydroarm.rig.live import LiveFeed
 
-        run_meta = dict(meta or {}, controller=getattr(controller, "name", type(controller).__name__),
-                        rig=rig.name, rig_clock=rig.clock, rate_hz=rate_hz, q_source="true (simulated rig)"
-                        if truth is not None else "measured (encoders)", source="hydroarm.rig.run_loop")
-        try:
+            feed = LiveFeed(arm) if arm is not None else None
+        if log_dir is not None:
+            from hydroarm.rig.logger import RunLog
+
+            run_meta = dict(meta or {}, controller=getattr(controller, "name", type(controller).__name__),
+                            rig=rig.name, rig_clock=rig.clock, rate_hz=rate_hz, q_source="true (simulated rig)"
+                            if truth is not None else "measured (encoders)", source="hydroarm.rig.run_loop")
             log = RunLog(log_dir, LOG_COLUMNS, N, chunk_s=chunk_s,
                          scenario_toml=scenario.to_toml() if scenario is not None else "", meta=run_meta, files=files)
-        except BaseException:
-            if opened_here:
-                rig.close()
-            raise
+        if warmup:
+            _warm_up(rig, controller, ref_at(0), monitor, int(warmup))
+        controller.reset()
+    except BaseException as exc:  # nothing ran yet: release what was started, leave the rig safe
+        if feed is not None:
+            feed.close()
+        if log is not None:
+            log.close("error", f"{type(exc).__name__}: {exc} before the first period")
+        rig.safe_stop()
+        if opened_here:
+            rig.close()
+        raise
     cols = _columns_slices()
     c = cols  # short alias in the hot loop
     wake_a = np.zeros(N)
@@ -260,9 +269,6 @@ def run_loop(rig, controller, reference, *, rate_hz: float = 1000.0, duration: f
     missed = 0
     i = 0  # periods executed
     k = 0  # period index (time t_k = k·T)
-    if warmup:
-        _warm_up(rig, controller, ref_at(0), monitor, int(warmup))
-    controller.reset()
     pacer = Pacer(T, spin_s=spin_s)
     gc_was_enabled = gc.isenabled()
     gc.collect()
@@ -280,8 +286,8 @@ def run_loop(rig, controller, reference, *, rate_hz: float = 1000.0, duration: f
                 if paced:
                     wake = pacer.wait(k)
                     behind = int((wake - pacer.deadline(k)) // T)
-                    if behind >= 1 and catch_up:  # a simulated rig's time is its own: run late, count
-                        missed += 1
+                    if behind >= 1 and catch_up:
+                        pass  # a simulated rig's time is its own: run late (counted as missed below)
                     elif behind >= 1:  # lost whole periods: skip them, keep wall-clock time
                         skipped = min(behind, N - k)
                         missed += skipped

@@ -63,7 +63,8 @@ def import_nidaqmx():
         import nidaqmx.errors
         import nidaqmx.system
     except ImportError as exc:
-        raise RigError(f"NidaqRig needs the nidaqmx package ({exc.name or exc}): pip install 'hydroarm[nidaq]'") from None
+        raise RigError(f"NidaqRig needs the nidaqmx package ({exc.name or exc}): "
+                       "pip install 'hydroarm[nidaq]'") from None
     errors = nidaqmx.errors
     try:
         _ = nidaqmx.system.System.local().driver_version  # raises if the driver is missing
@@ -87,7 +88,8 @@ class NidaqRig(Rig):
         self.section = config.nidaq
         self.rate_hz = config.rate_hz
         n = self.section
-        self.encoders = EncoderScale(tuple(e.counts_per_rev for e in n.encoders), tuple(e.direction for e in n.encoders),
+        self.encoders = EncoderScale(tuple(e.counts_per_rev for e in n.encoders),
+                                     tuple(e.direction for e in n.encoders),
                                      tuple(math.radians(e.limit_angle_deg) for e in n.encoders))
         self._ao_scale, self._ao_offset, self._ao_lo, self._ao_hi = n.ao_map()
         self.safe_ao = self.ao_volts(np.zeros(3))
@@ -143,7 +145,7 @@ class NidaqRig(Rig):
                 raise RigError(f"cannot set up the NI-DAQmx tasks on {n.device}: {exc}") from None
             self.timing_mode = "software"
         self.clock = "rig" if self.timing_mode == "hw-single-point" else "wall"
-        self._vel = VelocityEstimator(40.0)
+        self._vel = VelocityEstimator(self.section.velocity_cutoff_hz)
         self._k = 0
         self._t0 = time.perf_counter()
         self._m = None
@@ -260,7 +262,8 @@ class NidaqRig(Rig):
         try:  # belt and braces: an on-demand write leaves the outputs at the safe values
             with nidaqmx.Task("hydroarm-safe") as task:
                 for j, v in enumerate(n.valves, start=1):
-                    task.ao_channels.add_ao_voltage_chan(f"{n.device}/{v.channel}", name_to_assign_to_channel=f"valve{j}",
+                    task.ao_channels.add_ao_voltage_chan(f"{n.device}/{v.channel}",
+                                                         name_to_assign_to_channel=f"valve{j}",
                                                          min_val=v.ao_min_v, max_val=v.ao_max_v,
                                                          units=nidaqmx.constants.VoltageUnits.VOLTS)
                 task.write(self.safe_ao.tolist())

@@ -3,7 +3,8 @@
 :class:`Pacer` waits for deadline ``t0 + k·T`` (``time.perf_counter``): it sleeps until
 ``spin_s`` before the deadline (default 0.2 [ms], more than Linux's usual sleep overshoot) and
 spins for the rest, so wake-ups land within a few microseconds of the deadline when the machine
-is not overloaded (on Linux the thread's timer slack is cut to 1 [us] as well). Deadlines are absolute, so lateness never accumulates into drift.
+is not overloaded (on Linux the thread's timer slack is cut to 1 [us] as well). Deadlines are
+absolute, so lateness never accumulates into drift.
 
 :func:`timing_summary` turns per-period records (wake lateness, compute time, missed flags) into
 the figures the loop reports: period jitter, compute p50/p99/max, missed deadlines.

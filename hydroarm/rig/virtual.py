@@ -194,7 +194,8 @@ class VirtualRig:
                     # 4. the state
                     if client is not None:
                         out_seq = (out_seq + 1) & 0xFFFFFFFF
-                        pkt = P.encode_state(out_seq, flags, cmd_seq or 0, bench.t, bench.counts(), bench.pressures(), u)
+                        pkt = P.encode_state(out_seq, flags, cmd_seq or 0, bench.t, bench.counts(),
+                                             bench.pressures(), u)
                         if now >= next_stall:
                             stall_end, next_stall = now + stall_s, next_stall + faults.stall_every_s
                             st["stalls"] += 1
@@ -227,8 +228,8 @@ class VirtualRig:
 
 def serve_virtual(port: int = DEFAULT_PORT, scenario_name: str = DEFAULT_SCENARIO, duration: float | None = None, *,
                   rate_hz: float | None = None, hold_ms: float = 50.0, faults: FaultInjection | None = None,
-                  overrides: dict | None = None, sim=None, start_at_limits: bool = False, rt_priority: int | None = None,
-                  announce=print) -> dict:
+                  overrides: dict | None = None, sim=None, start_at_limits: bool = False,
+                  rt_priority: int | None = None, announce=print) -> dict:
     """Serve the virtual rig of ``scenario_name`` on 127.0.0.1:``port`` until ``duration`` [s]
     (None: until SIGINT/SIGTERM). ``sim``: the bench's sensor model
     (:class:`~hydroarm.rig.config.SimSection`); ``start_at_limits``: start at rest at the mechanical
@@ -243,7 +244,8 @@ def serve_virtual(port: int = DEFAULT_PORT, scenario_name: str = DEFAULT_SCENARI
     sim = replace(sim or SimSection(), start_at_limits=bool(start_at_limits or (sim and sim.start_at_limits)))
     with VirtualRig(scenario, port=port, rate_hz=rate_hz, hold_s=hold_ms * 1e-3, sim=sim, faults=faults) as rig:
         f = rig.faults
-        extra = f"; faults: drop {f.drop:g}, stall {f.stall_ms:g} [ms] every {f.stall_every_s:g} [s]" if f.active else ""
+        extra = (f"; faults: drop {f.drop:g}, stall {f.stall_ms:g} [ms] every {f.stall_every_s:g} [s]"
+                 if f.active else "")
         announce(f"hydroarm rig virtual: serving {scenario.name} on udp://127.0.0.1:{rig.port} at "
                  f"{1.0 / rig.period:g} [Hz], hold {hold_ms:g} [ms]{extra}")
         st = rig.serve(duration, handle_signals=True, rt_priority=rt_priority)

@@ -2,8 +2,8 @@
 
 All errors are e = q − q_d [rad] (reported also in deg for reading). Per joint and overall RMSE
 and max |e| over the whole run and over each payload segment; peak error and recovery time after
-each payload change (time until the 0.1 s moving RMS error settles within 1.5× the segment's
-steady state, :func:`recovery_time`); RMS voltage; fraction of time in saturation; chattering index (total
+each payload change (time until the 0.1 s moving RMS error is back within 1.5× its level before
+the change, :func:`recovery_time`); RMS voltage; fraction of time in saturation; chattering index (total
 variation of u per second [V/s]); observer error RMS (d̂ − τ_load).
 """
 
@@ -18,23 +18,27 @@ def _rms(x, axis=0):
     return np.sqrt(np.mean(np.square(x), axis=axis)) if len(x) else np.full(np.shape(x)[1:], np.nan)
 
 
-def recovery_time(t, err, window: int, tail: int) -> float:
-    """Seconds from ``t[0]`` (a payload change) until the error has settled: the moving RMS of each
-    joint's error over ``window`` samples stays below 1.5× that joint's RMS over the segment's last
-    ``tail`` samples (its steady state), from then to the segment's end. NaN if it never does."""
+def recovery_time(t, err, window: int, before) -> float:
+    """Seconds from ``t[0]`` (a payload change) until the error has recovered: the first time the
+    moving RMS of every joint's error over ``window`` samples is back within 1.5× its RMS over the
+    0.5 s before the change (``before``, shape (3,)) plus 1e-4 rad. NaN if not within the segment.
+    A tracking error is not stationary along a trajectory, so "back to the level before the
+    disturbance" is the measure that does not depend on where in the trajectory the change falls."""
     n = len(t)
-    if n < window + tail or n < 2:
+    if n < window + 1:
         return float("nan")
     sq = np.square(err)
     c = np.cumsum(np.vstack([np.zeros((1, err.shape[1])), sq]), axis=0)
     mov = np.sqrt((c[window:] - c[:-window]) / window)  # mov[i]: samples i .. i+window-1
-    steady = np.sqrt(np.mean(sq[-tail:], axis=0))
-    ok = np.all(mov <= 1.5 * steady + 1e-6, axis=1)
-    bad = np.nonzero(~ok)[0]
-    first_ok = 0 if len(bad) == 0 else bad[-1] + 1
-    if first_ok >= len(ok):
+    bound = 1.5 * np.asarray(before) + 1e-4
+    exceeded = np.any(mov > bound, axis=1)
+    if not exceeded.any():
+        return 0.0
+    after_peak = np.argmax(exceeded)  # the disturbance shows first ...
+    back = np.nonzero(~exceeded[after_peak:])[0]  # ... then the error comes back
+    if len(back) == 0:
         return float("nan")
-    return float(t[first_ok + window - 1] - t[0])
+    return float(t[after_peak + back[0] + window - 1] - t[0])
 
 
 def compute_metrics(result) -> dict:
@@ -77,8 +81,9 @@ def compute_metrics(result) -> dict:
         if a > 0:
             window = e[a:min(b, a + int(round(2.0 / dt)))]
             seg["peak_error_after_change_rad"] = np.abs(window).max(axis=0).tolist()
+            pre = e[max(0, a - int(round(0.5 / dt))):a]
             seg["recovery_time_s"] = recovery_time(t[a:b], e[a:b], window=max(1, int(round(0.1 / dt))),
-                                                   tail=max(1, int(round(1.0 / dt))))
+                                                   before=np.sqrt(np.mean(np.square(pre), axis=0)))
         segments.append(seg)
     m["segments"] = segments
     return m

@@ -159,7 +159,7 @@ def simulate(scenario, progress: bool = True, viz=False, controller=None, contro
     finally:
         if bar is not None:
             bar.close()
-        if view is not None:
+        if view is not None and viz is True:  # a view the caller passed in stays open
             view.close()
     wall = time.perf_counter() - wall0
     series = {key: val[:k_end] for key, val in log.items()}

@@ -108,3 +108,18 @@ def test_rigid_arm_conserves_energy():
     q, v = rk4_rigid(arm, q0, v0, lambda q, v: np.zeros(3), 1e-4, 50_000)
     assert np.abs(q - q0).max() > 0.5  # it swung
     assert abs(energy(q, v) - e0) / abs(e0) <= 1e-6
+
+
+def test_compiled_torques_equal_numpy_reference(plant, rng=np.random.default_rng(3)):
+    """Actuator, friction and end-stop torques: numba kernel vs the numpy reference, incl. past the stops."""
+    lo, hi = plant.arm.lower_limits, plant.arm.upper_limits
+    for _ in range(200):
+        x = np.zeros(plant.n)
+        x[0:3] = rng.uniform(lo - 0.05, hi + 0.05)
+        x[3:6] = rng.uniform(-2, 2, 3)
+        x[6:12] = rng.uniform(2e5, 1e7, 6)
+        assert np.allclose(plant.torques(x), plant.torques_reference(x), rtol=1e-12, atol=1e-9)
+        p = x[6:12]
+        a1 = np.array([a.area_1 for a in plant.actuators.actuators])
+        a2 = np.array([a.area_2 for a in plant.actuators.actuators])
+        assert np.allclose(plant.actuator_forces(x), a1 * p[0::2] - a2 * p[1::2])

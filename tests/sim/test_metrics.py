@@ -36,15 +36,17 @@ def test_rmse_max_and_chattering_closed_forms():
 
 
 def test_recovery_time_of_an_exponential_decay():
-    """e = 0.01 e^{−t/τ} + noise-free floor: moving RMS reaches 1.5× the floor at a known time."""
-    dt, tau, floor = 1e-3, 0.2, 1e-4
+    """e = floor + 0.01 e^{−t/τ} after a change, floor before it: the 0.1 s moving RMS is back
+    within 1.5× floor (+1e-4 rad) when 0.01 e^{−t_mid/τ} ≈ 0.5 floor + 1e-4, t_mid = window middle."""
+    dt, tau, floor = 1e-3, 0.2, 2e-3
     t = np.arange(5000) * dt
-    e = np.column_stack([0.01 * np.exp(-t / tau) + floor] * 3)
-    rec = recovery_time(t, e, window=100, tail=1000)
-    # moving RMS ≈ value at the window middle (start + 0.05 s): 0.01 e^{−t/τ} + floor = 1.5 floor at τ ln(200);
-    # the recovery time is reported at the end of the first settled window
-    expected = tau * np.log(0.01 / (0.5 * floor)) - 0.05 + 0.1  # window start + its length
-    assert abs(rec - expected) < 0.03, (rec, expected)
+    e = np.column_stack([floor + 0.01 * np.exp(-t / tau)] * 3)
+    rec = recovery_time(t, e, window=100, before=np.full(3, floor))
+    t_mid = tau * np.log(0.01 / (0.5 * floor + 1e-4))
+    expected = t_mid - 0.05 + 0.1  # the window starts 0.05 s before its middle and is reported at its end
+    assert abs(rec - expected) < 0.02, (rec, expected)
+    assert np.isnan(recovery_time(t, e + 1.0, window=100, before=np.full(3, floor)))  # never back
+    assert recovery_time(t, np.full((5000, 3), floor), window=100, before=np.full(3, floor)) == 0.0
 
 
 def test_segments_follow_the_payload_schedule():

@@ -1,0 +1,183 @@
+"""The virtual rig in another process over loopback (Must-show 2, short), and the faults of
+Must-show 3: the rig killed mid-run, dropped and delayed datagrams, the watchdog bound, a client
+that stops sending. Every socket is on 127.0.0.1 and every wait is bounded."""
+
+import re
+import select
+import socket
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from hydroarm.errors import RigError
+from hydroarm.rig import UdpRig, build_rig_controller, reference_table, run_loop
+from hydroarm.rig import protocol as P
+from hydroarm.sim import load_result, load_scenario
+
+from .helpers import EXP, VirtualRigProcess, loose_limits
+
+
+@pytest.fixture(scope="module")
+def exp():
+    return load_scenario(EXP)
+
+
+def _run(exp, port, seconds, tmp_path, limits=None, controller="fbsmc"):
+    rig = UdpRig(port=port, connect_timeout=20.0)
+    ctrl = build_rig_controller(exp, controller, 1000.0)
+    with rig:
+        q0 = rig.read().q
+        from hydroarm.arm import load_arm
+
+        ref = reference_table(exp.reference, 1000.0, seconds, load_arm(), q0)
+        rep = run_loop(rig, ctrl, ref, duration=seconds, limits=limits or loose_limits(), log_dir=tmp_path / "log",
+                       scenario=exp)
+    return rig, rep
+
+
+def _counters(text: str) -> dict:
+    line = [s for s in text.splitlines() if "stopped (" in s][-1]
+    return {k: float(v) for k, v in re.findall(r"(\w+) (-?[\d.]+)", line.split("): ", 1)[1])}
+
+
+def test_loop_over_loopback_tracks_and_reports_timing(exp, tmp_path):
+    with VirtualRigProcess(duration=40) as vr:
+        rig, rep = _run(exp, vr.port, 3.0, tmp_path)
+        # after the run the rig is at 0 V: a fresh client sees the safe command applied
+        flags, applied = _probe(vr.port)
+        counters = _counters(vr.stop())
+    print(rep.summary())
+    assert rep.status == "completed", rep.reason
+    assert rep.samples >= 0.6 * 3000 and rep.clock == "wall" and rep.paced  # (a loaded machine skips periods)
+    t = rep.timing
+    assert 0 < t["compute_p50_us"] <= t["compute_p99_us"] <= t["compute_max_us"]
+    assert 0.0 <= t["missed_deadlines_pct"] < 100.0 and t["periods"] == rep.periods
+    assert rep.rig["states_received"] >= 0.9 * rep.samples
+    assert max(rep.tracking["rmse_deg"]) < 1.5, rep.tracking  # simulator: 0.17, 0.19, 0.45 [deg]
+    log = load_result(tmp_path / "log")
+    assert log.status == "completed" and len(log) == rep.samples
+    assert np.array_equal(applied, [0.0, 0.0, 0.0]) and flags & P.FLAG_HOLD_EXPIRED
+    assert counters["byes"] == 1 and counters["commands"] >= rep.samples * 0.9
+
+
+def _probe(port, n=20):
+    """HELLO as a new client; (flags, applied command) of the n-th STATE (bounded waits)."""
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    s.connect(("127.0.0.1", port))
+    try:
+        s.send(P.encode_hello(1))
+        seen, end = 0, time.monotonic() + 5.0
+        while time.monotonic() < end:
+            r, _, _ = select.select([s], [], [], 0.5)
+            if not r:
+                continue
+            kind, flags, _, body = P.decode(s.recv(256))
+            if kind == P.STATE:
+                seen += 1
+                if seen >= n:
+                    return flags, body[4]
+        raise AssertionError("no STATE from the virtual rig")
+    finally:
+        s.close()
+
+
+def test_rig_killed_mid_run_stops_with_a_clear_reason(exp, tmp_path):
+    vr = VirtualRigProcess(duration=40)
+    killed_at = []
+
+    def kill():
+        killed_at.append(time.perf_counter())
+        vr.kill()
+
+    timer = threading.Timer(1.5, kill)
+    try:
+        timer.start()
+        rig, rep = _run(exp, vr.port, 10.0, tmp_path)
+    finally:
+        timer.cancel()
+        if vr.proc.poll() is None:
+            vr.kill()
+    print(rep.summary())
+    assert rep.status in ("fault", "stopped")
+    assert re.search(r"virtual rig at 127\.0\.0\.1:\d+ is gone|no fresh measurement", rep.reason), rep.reason
+    assert rep.samples < 6000  # it did not run on for long after the kill
+    assert not rig.is_open and "safe_stop_error" in rep.rig  # the 0 V command was tried; the rig is gone
+    log = load_result(tmp_path / "log")
+    assert log.status == rep.status and log.message == rep.reason and len(log) == rep.samples
+
+
+def test_dropped_and_delayed_datagrams_are_ridden_out_and_reported(exp, tmp_path):
+    with VirtualRigProcess("--drop", "0.05", "--stall-ms", "20", "--stall-every", "0.5", "--seed", "3",
+                           duration=40) as vr:
+        rig, rep = _run(exp, vr.port, 3.0, tmp_path, limits=loose_limits(watchdog_periods=100))
+        counters = _counters(vr.stop())
+    print(rep.summary(), counters)
+    assert rep.status == "completed", rep.reason
+    assert rep.rig["states_lost"] > 40  # 5 % of ~3000 states dropped on the way out
+    assert counters["dropped_in"] > 40 and counters["stalls"] >= 4  # commands dropped too; 20 ms stalls
+    assert rep.watchdog["max_consecutive_stale"] >= 15  # the 20 ms stalls, seen as stale reads
+    assert max(rep.tracking["rmse_deg"]) < 2.0, rep.tracking
+
+
+def test_the_watchdog_bound_stops_the_loop_safely(exp, tmp_path):
+    with VirtualRigProcess("--stall-ms", "20", "--stall-every", "0.5", duration=40) as vr:
+        rig, rep = _run(exp, vr.port, 5.0, tmp_path, limits=loose_limits(watchdog_periods=10))
+        flags, applied = _probe(vr.port)
+    assert rep.status == "stopped"
+    assert re.match(r"watchdog: (no fresh measurement for 10 periods \(10\.0 \[ms\]\)|the loop stalled)", rep.reason)
+    assert rep.samples < 1500 and rep.safe
+    assert load_result(tmp_path / "log").message == rep.reason
+    assert np.array_equal(applied, [0.0, 0.0, 0.0])
+
+
+def test_virtual_rig_goes_to_the_safe_command_when_commands_stop():
+    with VirtualRigProcess("--hold-ms", "50", duration=20) as vr:
+        s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        s.bind(("127.0.0.1", 0))
+        s.connect(("127.0.0.1", vr.port))
+        s.setblocking(False)
+        s.send(P.encode_hello(1))
+        applied, t_stop, seq = [], None, 1
+        start = time.monotonic()
+        while time.monotonic() - start < 1.0:  # 0.3 s of commands, then silence
+            now = time.monotonic() - start
+            if now < 0.3:
+                seq += 1
+                s.send(P.encode_command(seq, [0.5, 0.0, 0.0]))
+            elif t_stop is None:
+                t_stop = now
+            r, _, _ = select.select([s], [], [], 1e-3)
+            while r:
+                try:
+                    kind, flags, _, body = P.decode(s.recv(256))
+                except BlockingIOError:
+                    break
+                if kind == P.STATE:
+                    applied.append((now, body[4][0], flags))
+            time.sleep(5e-4)
+        s.close()
+    during = [a for t, a, f in applied if 0.1 < t < 0.29]
+    after = [(a, f) for t, a, f in applied if t > t_stop + 0.15]
+    held = [a for t, a, f in applied if t_stop + 0.005 < t < t_stop + 0.03]
+    assert during and all(a == 0.5 for a in during)
+    assert held and all(a == 0.5 for a in held)  # held for the bounded time ...
+    assert after and all(a == 0.0 and f & P.FLAG_HOLD_EXPIRED for a, f in after)  # ... then 0 V by itself
+
+
+def test_no_rig_answering_is_one_clear_error():
+    probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    probe.bind(("127.0.0.1", 0))
+    port = probe.getsockname()[1]
+    probe.close()  # nothing listens there now
+    t0 = time.monotonic()
+    with pytest.raises(RigError, match=rf"no virtual rig answers on 127\.0\.0\.1:{port} within 0\.5 \[s\]"):
+        UdpRig(port=port, connect_timeout=0.5).open()
+    assert time.monotonic() - t0 < 3.0
+
+
+def test_only_loopback_addresses():
+    with pytest.raises(RigError, match="loopback only"):
+        UdpRig("192.0.2.1", 15700)  # refused before any socket exists
