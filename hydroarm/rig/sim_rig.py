@@ -77,7 +77,7 @@ class BenchModel:
         self.rng = np.random.default_rng(self.seed)
         self.k = 0
         self._payload = sc.payload.masses[0]
-        self.plant.arm.set_payload(self._payload)
+        self.plant.set_payload(self._payload)
         qd0 = np.zeros(3) if self.sim.start_at_limits else sc.initial.qd
         self.x = self.plant.initial_state(self.q_start, qd0)
 
@@ -103,7 +103,7 @@ class BenchModel:
         m = self.scenario.payload.mass_at(self.t + 1e-12)
         if m != self._payload:
             self._payload = m
-            self.plant.arm.set_payload(m)
+            self.plant.set_payload(m)
         self.plant.step(self.x, np.asarray(u, dtype=np.float64), self.dt_plant, self.substeps)
         self.k += 1
         if not np.isfinite(self.x).all():

@@ -1,17 +1,25 @@
 """Compiled pieces of the plant's classic RK4 step (the simulator's hot path).
 
-The rigid-body acceleration comes from Pinocchio's ABA (``pin.aba``), which numba cannot call,
-so one RK4 step is 4 × (``pin.aba`` + one call of :func:`advance`). :func:`advance` takes the
-stage's acceleration, accumulates the RK4 slope, forms the next stage state and evaluates, in
-the same call, the actuator torques and the hydraulic derivatives there
-(:mod:`hydroarm.actuators.kernel`). State layout ``x = [q(3), q̇(3), p(6), x_spool(0 or 6)]``.
+Two paths, tested against each other (tests/sim/test_integration.py):
+
+- ``dynamics="compiled"`` (default): :func:`rk4_steps` runs all the substeps of a control period
+  in one numba call, the rigid-body acceleration from :mod:`hydroarm.sim._rigid` (RNEA in numba,
+  itself tested against ``pin.aba``);
+- ``dynamics="pinocchio"``: one RK4 step is 4 × (``pin.aba`` + one call of :func:`advance`), which
+  takes the stage's acceleration, accumulates the RK4 slope, forms the next stage state and
+  evaluates there, in the same call, the actuator torques and the hydraulic derivatives.
+
+Both evaluate the actuators with :mod:`hydroarm.actuators.kernel`. State layout
+``x = [q(3), q̇(3), p(6), x_spool(0 or 6)]``.
 """
 
 from __future__ import annotations
 
+import numpy as np
 from numba import njit
 
 from hydroarm.actuators.kernel import actuator_torques, pressure_rates, spool_rates
+from hydroarm.sim._rigid import forward_dynamics_ws
 
 
 @njit(cache=True)
@@ -75,3 +83,47 @@ def advance(s, x0, xs, a, dh, acc, k, dt, u, prm, fric, spool, qs, vs, tau):
             x0[j] += h6 * acc[j]
             xs[j] = x0[j]
     evaluate(xs, u, prm, fric, spool, qs, vs, tau, dh)
+
+
+@njit(cache=True)
+def derivative(x, u, prm, fric, spool, body, dx, qs, vs, tau, dh, qdd, ws):
+    """dx ← ẋ at x with the compiled rigid-body dynamics (hydroarm.sim._rigid)."""
+    evaluate(x, u, prm, fric, spool, qs, vs, tau, dh)
+    forward_dynamics_ws(body, qs, vs, tau, qdd, ws)
+    for i in range(3):
+        dx[i] = vs[i]
+        dx[3 + i] = qdd[i]
+    for j in range(6, x.size):
+        dx[j] = dh[j - 6]
+
+
+@njit(cache=True)
+def rk4_steps(x, u, dt, n, prm, fric, spool, body):
+    """x ← x after ``n`` classic RK4 steps of ``dt`` with u held, all in one compiled call."""
+    m = x.size
+    k1 = np.empty(m)
+    k2 = np.empty(m)
+    k3 = np.empty(m)
+    k4 = np.empty(m)
+    xt = np.empty(m)
+    qs = np.empty(3)
+    vs = np.empty(3)
+    tau = np.empty(3)
+    qdd = np.empty(3)
+    dh = np.empty(m - 6)
+    ws = np.zeros(66)
+    h2 = 0.5 * dt
+    h6 = dt / 6.0
+    for _ in range(n):
+        derivative(x, u, prm, fric, spool, body, k1, qs, vs, tau, dh, qdd, ws)
+        for j in range(m):
+            xt[j] = x[j] + h2 * k1[j]
+        derivative(xt, u, prm, fric, spool, body, k2, qs, vs, tau, dh, qdd, ws)
+        for j in range(m):
+            xt[j] = x[j] + h2 * k2[j]
+        derivative(xt, u, prm, fric, spool, body, k3, qs, vs, tau, dh, qdd, ws)
+        for j in range(m):
+            xt[j] = x[j] + dt * k3[j]
+        derivative(xt, u, prm, fric, spool, body, k4, qs, vs, tau, dh, qdd, ws)
+        for j in range(m):
+            x[j] += h6 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])

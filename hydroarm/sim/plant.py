@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from hydroarm.sim import _rk4
+from hydroarm.sim import _rigid, _rk4
 
 __all__ = ["Plant", "integrate_reference", "rk4_rigid"]
 
@@ -28,8 +28,14 @@ class Plant:
     :class:`hydroarm.actuators.ArmActuators`; ``joint_friction`` extra viscous friction
     [N·m·s/rad]. The joint limits of the arm are mechanical end stops (stiff spring + damper)."""
 
-    def __init__(self, arm, actuators, joint_friction=(0.0, 0.0, 0.0), stops: bool = True) -> None:
+    def __init__(self, arm, actuators, joint_friction=(0.0, 0.0, 0.0), stops: bool = True,
+                 dynamics: str = "compiled") -> None:
+        if dynamics not in ("compiled", "pinocchio"):
+            raise ValueError(f"dynamics must be 'compiled' or 'pinocchio', got {dynamics!r}")
         self.arm = arm
+        self.dynamics = dynamics
+        self.body = _rigid.pack_model(arm.model) if dynamics == "compiled" else None
+        self._body_payload = arm.payload_kg
         self.actuators = actuators
         self.prm = np.ascontiguousarray(actuators.packed_params, dtype=np.float64)
         k, c = (STOP_STIFFNESS, STOP_DAMPING) if stops else (0.0, 0.0)
@@ -45,6 +51,13 @@ class Plant:
         self._tau = np.zeros(3)
         self._a1 = np.array([a.area_1 for a in actuators.actuators])
         self._a2 = np.array([a.area_2 for a in actuators.actuators])
+
+    def set_payload(self, kg: float) -> None:
+        """Change the payload at the end effector [kg] (the arm's model and the compiled copy)."""
+        self.arm.set_payload(kg)
+        if self.body is not None:
+            self.body = _rigid.pack_model(self.arm.model)
+            self._body_payload = self.arm.payload_kg
 
     def initial_state(self, q, qd, hold_torque=None) -> np.ndarray:
         """A state at (q, q̇) with chamber pressures that hold ``hold_torque`` (default: gravity)."""
@@ -99,8 +112,16 @@ class Plant:
         return dx
 
     def step(self, x, u, dt: float, substeps: int) -> None:
-        """Advance x in place by ``substeps`` RK4 steps of ``dt`` [s] with u [V] held."""
+        """Advance x in place by ``substeps`` RK4 steps of ``dt`` [s] with u [V] held.
+
+        A payload changed on ``self.arm`` is picked up here (the compiled copy is re-packed).
+        """
         u = np.ascontiguousarray(u, dtype=np.float64)
+        if self.body is not None:
+            if self.arm.payload_kg != self._body_payload:  # changed on the arm directly
+                self.set_payload(self.arm.payload_kg)
+            _rk4.rk4_steps(x, u, float(dt), int(substeps), self.prm, self.fric, self.spool, self.body)
+            return
         model, data = self.arm.model, self.arm.data
         xs, acc, k, dh = self._xs, self._acc, self._k, self._dh
         qs, vs, tau = self._qs, self._vs, self._tau

@@ -139,7 +139,7 @@ def simulate(scenario, progress: bool = True, viz=False, controller=None, contro
         for k in range(N):
             tk = t[k]
             while next_pay < len(pay_times) and tk >= pay_times[next_pay][0] - 1e-12:
-                arm.set_payload(pay_times[next_pay][1])
+                plant.set_payload(pay_times[next_pay][1])
                 next_pay += 1
             q, v, p = x[0:3], x[3:6], x[6:12]
             q_m, v_m, p_m = sensors.measure(q, v, p)

@@ -81,8 +81,10 @@ def test_rk4_is_fourth_order():
     assert 12.0 < ratio < 21.0, (e1, e2, ratio)
 
 
-def test_compiled_step_equals_numpy_rk4(plant, x0):
-    """The numba stage kernel is the textbook RK4 of Plant.derivative."""
+@pytest.mark.parametrize("dynamics", ["compiled", "pinocchio"])
+def test_compiled_step_equals_numpy_rk4(dynamics, x0):
+    """Both step paths are the textbook RK4 of Plant.derivative (which uses pin.aba)."""
+    plant = Plant(load_arm(payload_kg=5.0), ArmActuators.paper(), dynamics=dynamics)
     dt = 1e-4
     x = x0.copy()
     ref = x0.copy()

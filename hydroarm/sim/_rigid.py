@@ -1,0 +1,214 @@
+"""Compiled rigid-body dynamics of a 3-joint revolute serial chain, for the RK4 hot path.
+
+Pinocchio is the reference (``pin.aba``); this is the same physics, Featherstone's recursive
+Newton–Euler algorithm (RNEA) in body frames with Pinocchio's conventions (motion = (linear,
+angular), joint i placed by ``model.jointPlacements[i]`` then rotated about its axis by q_i,
+gravity entering as the base acceleration −g), written with numba so the whole RK4 step runs in
+one compiled call instead of 4 × (Python → ``pin.aba``). Forward dynamics solves
+M q̈ = τ − (C q̇ + G) with M from three RNEA passes on unit accelerations and C q̇ + G from one.
+It is tested against ``pin.aba``, ``pin.crba`` and ``pin.rnea`` at random states and payloads
+(tests/sim/test_rigid.py). :func:`pack_model` reads a Pinocchio model into the flat array.
+
+Layout of ``body`` (float64): joint i (0, 1, 2) at ``i*NB``: R of its placement (9, row-major),
+translation p (3), unit axis (3), mass (1), centre of mass (3), inertia about the COM
+(xx, xy, xz, yy, yz, zz); then gravity (3) at ``3*NB``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+NB = 25
+N_BODY = 3 * NB + 3
+
+
+def pack_model(model) -> np.ndarray:
+    """The ``body`` array of a Pinocchio model with 3 revolute joints in a serial chain."""
+    if model.nq != 3 or model.nv != 3 or list(model.parents)[1:] != [0, 1, 2]:
+        raise ValueError(f"compiled dynamics need a 3-joint serial chain, got parents {list(model.parents)}")
+    out = np.zeros(N_BODY)
+    for i in range(3):
+        j = model.joints[i + 1]
+        kind = j.shortname()
+        if kind in ("JointModelRX", "JointModelRY", "JointModelRZ"):
+            axis = np.zeros(3)
+            axis["XYZ".index(kind[-1])] = 1.0
+        elif kind == "JointModelRevoluteUnaligned":
+            axis = np.asarray(j.extract().axis, float)
+        else:
+            raise ValueError(f"compiled dynamics support revolute joints only, joint {i + 1} is {kind}")
+        pl = model.jointPlacements[i + 1]
+        inert = model.inertias[i + 1]
+        I = inert.inertia
+        b = i * NB
+        out[b:b + 9] = pl.rotation.reshape(-1)
+        out[b + 9:b + 12] = pl.translation
+        out[b + 12:b + 15] = axis / np.linalg.norm(axis)
+        out[b + 15] = inert.mass
+        out[b + 16:b + 19] = inert.lever
+        out[b + 19:b + 25] = [I[0, 0], I[0, 1], I[0, 2], I[1, 1], I[1, 2], I[2, 2]]
+    out[3 * NB:3 * NB + 3] = model.gravity.linear
+    return out
+
+
+@njit(cache=True, inline="always")
+def _cross(a0, a1, a2, b0, b1, b2):
+    return a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
+
+
+@njit(cache=True)
+def rnea(body, q, v, a, gravity, tau):
+    """tau (3,) ← M(q) a + C(q, v) v + [G(q) if gravity] (Pinocchio's RNEA, in body frames)."""
+    _rnea(body, q, v, a, gravity, tau, np.empty((3, 3, 3)), np.empty((3, 6)))
+
+
+@njit(cache=True)
+def _rnea(body, q, v, a, gravity, tau, Rs, f):
+    """:func:`rnea` with its workspace passed in: Rs (3, 3, 3) rotations, f (3, 6) forces."""
+    g = 3 * NB
+    w0 = w1 = w2 = 0.0  # parent angular velocity
+    l0 = l1 = l2 = 0.0  # parent linear velocity
+    dw0 = dw1 = dw2 = 0.0
+    if gravity:
+        dl0, dl1, dl2 = -body[g], -body[g + 1], -body[g + 2]
+    else:
+        dl0 = dl1 = dl2 = 0.0
+    for i in range(3):
+        b = i * NB
+        ax0, ax1, ax2 = body[b + 12], body[b + 13], body[b + 14]
+        # rotation about the axis by q_i (Rodrigues), then R = R_place · R_joint
+        c, s = math.cos(q[i]), math.sin(q[i])
+        t = 1.0 - c
+        J00 = c + t * ax0 * ax0
+        J01 = t * ax0 * ax1 - s * ax2
+        J02 = t * ax0 * ax2 + s * ax1
+        J10 = t * ax0 * ax1 + s * ax2
+        J11 = c + t * ax1 * ax1
+        J12 = t * ax1 * ax2 - s * ax0
+        J20 = t * ax0 * ax2 - s * ax1
+        J21 = t * ax1 * ax2 + s * ax0
+        J22 = c + t * ax2 * ax2
+        for r in range(3):
+            P0, P1, P2 = body[b + 3 * r], body[b + 3 * r + 1], body[b + 3 * r + 2]
+            Rs[i, r, 0] = P0 * J00 + P1 * J10 + P2 * J20
+            Rs[i, r, 1] = P0 * J01 + P1 * J11 + P2 * J21
+            Rs[i, r, 2] = P0 * J02 + P1 * J12 + P2 * J22
+        R = Rs[i]
+        p0, p1, p2 = body[b + 9], body[b + 10], body[b + 11]
+        # parent motion moved to this joint's origin, expressed in the child frame (Rᵀ)
+        x0, x1, x2 = _cross(w0, w1, w2, p0, p1, p2)
+        u0, u1, u2 = l0 + x0, l1 + x1, l2 + x2
+        y0, y1, y2 = _cross(dw0, dw1, dw2, p0, p1, p2)
+        e0, e1, e2 = dl0 + y0, dl1 + y1, dl2 + y2
+        nw0 = R[0, 0] * w0 + R[1, 0] * w1 + R[2, 0] * w2
+        nw1 = R[0, 1] * w0 + R[1, 1] * w1 + R[2, 1] * w2
+        nw2 = R[0, 2] * w0 + R[1, 2] * w1 + R[2, 2] * w2
+        nl0 = R[0, 0] * u0 + R[1, 0] * u1 + R[2, 0] * u2
+        nl1 = R[0, 1] * u0 + R[1, 1] * u1 + R[2, 1] * u2
+        nl2 = R[0, 2] * u0 + R[1, 2] * u1 + R[2, 2] * u2
+        ndw0 = R[0, 0] * dw0 + R[1, 0] * dw1 + R[2, 0] * dw2
+        ndw1 = R[0, 1] * dw0 + R[1, 1] * dw1 + R[2, 1] * dw2
+        ndw2 = R[0, 2] * dw0 + R[1, 2] * dw1 + R[2, 2] * dw2
+        ndl0 = R[0, 0] * e0 + R[1, 0] * e1 + R[2, 0] * e2
+        ndl1 = R[0, 1] * e0 + R[1, 1] * e1 + R[2, 1] * e2
+        ndl2 = R[0, 2] * e0 + R[1, 2] * e1 + R[2, 2] * e2
+        qd, qdd = v[i], a[i]
+        sw0, sw1, sw2 = ax0 * qd, ax1 * qd, ax2 * qd  # S q̇ (angular)
+        w0, w1, w2 = nw0 + sw0, nw1 + sw1, nw2 + sw2
+        l0, l1, l2 = nl0, nl1, nl2
+        # a = X a_parent + S q̈ + v × (S q̇)
+        c0, c1, c2 = _cross(w0, w1, w2, sw0, sw1, sw2)
+        dw0, dw1, dw2 = ndw0 + ax0 * qdd + c0, ndw1 + ax1 * qdd + c1, ndw2 + ax2 * qdd + c2
+        c0, c1, c2 = _cross(l0, l1, l2, sw0, sw1, sw2)
+        dl0, dl1, dl2 = ndl0 + c0, ndl1 + c1, ndl2 + c2
+        # f = I a + v ×* (I v); I (lin, ang) = (m (lin − c×ang), Ic ang + m c × (lin − c×ang))
+        m = body[b + 15]
+        cx, cy, cz = body[b + 16], body[b + 17], body[b + 18]
+        Ixx, Ixy, Ixz, Iyy, Iyz, Izz = body[b + 19], body[b + 20], body[b + 21], body[b + 22], body[b + 23], body[b + 24]
+        k0, k1, k2 = _cross(cx, cy, cz, dw0, dw1, dw2)
+        fa0, fa1, fa2 = m * (dl0 - k0), m * (dl1 - k1), m * (dl2 - k2)
+        k0, k1, k2 = _cross(cx, cy, cz, fa0, fa1, fa2)
+        fb0 = Ixx * dw0 + Ixy * dw1 + Ixz * dw2 + k0
+        fb1 = Ixy * dw0 + Iyy * dw1 + Iyz * dw2 + k1
+        fb2 = Ixz * dw0 + Iyz * dw1 + Izz * dw2 + k2
+        k0, k1, k2 = _cross(cx, cy, cz, w0, w1, w2)
+        ha0, ha1, ha2 = m * (l0 - k0), m * (l1 - k1), m * (l2 - k2)
+        k0, k1, k2 = _cross(cx, cy, cz, ha0, ha1, ha2)
+        hb0 = Ixx * w0 + Ixy * w1 + Ixz * w2 + k0
+        hb1 = Ixy * w0 + Iyy * w1 + Iyz * w2 + k1
+        hb2 = Ixz * w0 + Iyz * w1 + Izz * w2 + k2
+        k0, k1, k2 = _cross(w0, w1, w2, ha0, ha1, ha2)
+        f[i, 0], f[i, 1], f[i, 2] = fa0 + k0, fa1 + k1, fa2 + k2
+        k0, k1, k2 = _cross(w0, w1, w2, hb0, hb1, hb2)
+        j0, j1, j2 = _cross(l0, l1, l2, ha0, ha1, ha2)
+        f[i, 3], f[i, 4], f[i, 5] = fb0 + k0 + j0, fb1 + k1 + j1, fb2 + k2 + j2
+    for i in range(2, -1, -1):
+        b = i * NB
+        tau[i] = body[b + 12] * f[i, 3] + body[b + 13] * f[i, 4] + body[b + 14] * f[i, 5]
+        if i > 0:
+            R = Rs[i]
+            p0, p1, p2 = body[b + 9], body[b + 10], body[b + 11]
+            r0 = R[0, 0] * f[i, 0] + R[0, 1] * f[i, 1] + R[0, 2] * f[i, 2]
+            r1 = R[1, 0] * f[i, 0] + R[1, 1] * f[i, 1] + R[1, 2] * f[i, 2]
+            r2 = R[2, 0] * f[i, 0] + R[2, 1] * f[i, 1] + R[2, 2] * f[i, 2]
+            n0 = R[0, 0] * f[i, 3] + R[0, 1] * f[i, 4] + R[0, 2] * f[i, 5]
+            n1 = R[1, 0] * f[i, 3] + R[1, 1] * f[i, 4] + R[1, 2] * f[i, 5]
+            n2 = R[2, 0] * f[i, 3] + R[2, 1] * f[i, 4] + R[2, 2] * f[i, 5]
+            k0, k1, k2 = _cross(p0, p1, p2, r0, r1, r2)
+            f[i - 1, 0] += r0
+            f[i - 1, 1] += r1
+            f[i - 1, 2] += r2
+            f[i - 1, 3] += n0 + k0
+            f[i - 1, 4] += n1 + k1
+            f[i - 1, 5] += n2 + k2
+
+
+def workspace() -> np.ndarray:
+    """Scratch memory for :func:`forward_dynamics_ws` (allocate once, reuse)."""
+    return np.zeros(27 + 18 + 9 + 12)
+
+
+@njit(cache=True)
+def forward_dynamics(body, q, v, tau, qdd):
+    """qdd (3,) ← M⁻¹ (τ − C q̇ − G): RNEA for C q̇ + G, three unit-acceleration RNEAs for M."""
+    forward_dynamics_ws(body, q, v, tau, qdd, np.zeros(27 + 18 + 9 + 12))
+
+
+@njit(cache=True)
+def forward_dynamics_ws(body, q, v, tau, qdd, ws):
+    """:func:`forward_dynamics` with its scratch memory ``ws`` (:func:`workspace`) passed in."""
+    Rs = ws[0:27].reshape((3, 3, 3))
+    f = ws[27:45].reshape((3, 6))
+    M = ws[45:54].reshape((3, 3))
+    nle = ws[54:57]
+    col = ws[57:60]
+    e = ws[60:63]
+    zero = ws[63:66]
+    zero[:] = 0.0
+    _rnea(body, q, v, zero, True, nle, Rs, f)
+    for j in range(3):
+        e[:] = 0.0
+        e[j] = 1.0
+        _rnea(body, q, zero, e, False, col, Rs, f)
+        for r in range(3):
+            M[r, j] = col[r]
+    b0, b1, b2 = tau[0] - nle[0], tau[1] - nle[1], tau[2] - nle[2]
+    # symmetric positive definite 3×3: Cholesky
+    a00 = M[0, 0]
+    a10, a11 = 0.5 * (M[1, 0] + M[0, 1]), M[1, 1]
+    a20, a21, a22 = 0.5 * (M[2, 0] + M[0, 2]), 0.5 * (M[2, 1] + M[1, 2]), M[2, 2]
+    L00 = math.sqrt(a00)
+    L10 = a10 / L00
+    L20 = a20 / L00
+    L11 = math.sqrt(a11 - L10 * L10)
+    L21 = (a21 - L20 * L10) / L11
+    L22 = math.sqrt(a22 - L20 * L20 - L21 * L21)
+    y0 = b0 / L00
+    y1 = (b1 - L10 * y0) / L11
+    y2 = (b2 - L20 * y0 - L21 * y1) / L22
+    qdd[2] = y2 / L22
+    qdd[1] = (y1 - L21 * qdd[2]) / L11
+    qdd[0] = (y0 - L10 * qdd[1] - L20 * qdd[2]) / L00
