@@ -19,18 +19,19 @@ def _rms(x, axis=0):
 
 
 def recovery_time(t, err, window: int, before) -> float:
-    """Seconds from ``t[0]`` (a payload change) until the error has recovered: the first time the
-    moving RMS of every joint's error over ``window`` samples is back within 1.5× its RMS over the
-    0.5 s before the change (``before``, shape (3,)) plus 1e-4 rad. NaN if not within the segment.
-    A tracking error is not stationary along a trajectory, so "back to the level before the
-    disturbance" is the measure that does not depend on where in the trajectory the change falls."""
+    """Seconds from ``t[0]`` (a payload change) until the error has recovered: the first time,
+    after it first rises above its normal level, that the moving RMS of every joint's error over
+    ``window`` samples is back within 1.5× that level plus 1e-4 rad. The normal level of a joint is
+    the larger of its RMS over the 0.5 s before the change (``before``, shape (3,)) and the median
+    of its moving RMS over the segment (the new normal under the new payload). 0 if the change
+    never raises the error above normal; NaN if it does not come back within the segment."""
     n = len(t)
     if n < window + 1:
         return float("nan")
     sq = np.square(err)
     c = np.cumsum(np.vstack([np.zeros((1, err.shape[1])), sq]), axis=0)
     mov = np.sqrt((c[window:] - c[:-window]) / window)  # mov[i]: samples i .. i+window-1
-    bound = 1.5 * np.asarray(before) + 1e-4
+    bound = 1.5 * np.maximum(np.asarray(before), np.median(mov, axis=0)) + 1e-4
     exceeded = np.any(mov > bound, axis=1)
     if not exceeded.any():
         return 0.0

@@ -23,16 +23,6 @@ from .law_reference import DT, random_case, reference_law
 G_ACC = 9.81
 
 
-@pytest.fixture(scope="module")
-def arm():
-    return load_arm()
-
-
-@pytest.fixture(scope="module")
-def acts():
-    return ArmActuators.paper()
-
-
 def test_fbsmc_gains_are_fls1_of_the_error(arm, acts, rng):
     g = Gains.preset("hydroarm", {"xd_cutoff_hz": math.inf})
     ctrl = FBSMC(arm, acts, DT, g, voltage_limit=1e6)

@@ -20,16 +20,6 @@ from .law_reference import DT, random_case, reference_law
 from .loop_helpers import PR, PS
 
 
-@pytest.fixture(scope="module")
-def arm():
-    return load_arm()
-
-
-@pytest.fixture(scope="module")
-def acts():
-    return ArmActuators.paper()
-
-
 @pytest.mark.parametrize("cross_term", ["corrected", "printed"])
 @pytest.mark.parametrize("phi", [0.0, 1.0])
 def test_first_two_samples_equal_the_equations(arm, acts, rng, cross_term, phi):

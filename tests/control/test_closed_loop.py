@@ -24,16 +24,6 @@ DEG = np.pi / 180.0
 SMC = ["bsmc", "fbsmc", "afbsmc"]
 
 
-@pytest.fixture(scope="module")
-def arm():
-    return load_arm()
-
-
-@pytest.fixture(scope="module")
-def acts():
-    return ArmActuators.paper()
-
-
 def controller(name, preset="hydroarm", dt=1e-3, **gains):
     """A controller with its own nominal arm and actuators (separate objects from the plant's)."""
     return make_controller(name, arm=load_arm(), actuators=ArmActuators.paper(), dt=dt, preset=preset,

@@ -18,16 +18,6 @@ DT = 1e-3
 Q = np.array([0.1, 0.6, 0.8])
 
 
-@pytest.fixture(scope="module")
-def arm():
-    return load_arm()
-
-
-@pytest.fixture(scope="module")
-def acts():
-    return ArmActuators.paper()
-
-
 def test_law_and_the_sign_of_the_cylinder_joint(arm, acts):
     """u = −σ (kp e + ki ∫e + kd ė), σ = (1, 1, −1): a positive command closes the elbow."""
     g = Gains.preset("hydroarm", {"kp": [10, 20, 30], "ki": [1, 2, 3], "kd": [0.1, 0.2, 0.3]})

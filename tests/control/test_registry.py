@@ -12,16 +12,6 @@ from hydroarm.control.registry import CONTROLLERS, PRESETS, make_controller
 from hydroarm.errors import ParameterError, ScenarioError
 
 
-@pytest.fixture(scope="module")
-def arm():
-    return load_arm()
-
-
-@pytest.fixture(scope="module")
-def acts():
-    return ArmActuators.paper()
-
-
 def test_names_and_presets():
     assert list(CONTROLLERS) == ["pid", "bsmc", "fbsmc", "afbsmc"]
     assert PRESETS == ("paper-sim", "paper-exp", "hydroarm")

@@ -45,7 +45,8 @@ def test_recovery_time_of_an_exponential_decay():
     t_mid = tau * np.log(0.01 / (0.5 * floor + 1e-4))
     expected = t_mid - 0.05 + 0.1  # the window starts 0.05 s before its middle and is reported at its end
     assert abs(rec - expected) < 0.02, (rec, expected)
-    assert np.isnan(recovery_time(t, e + 1.0, window=100, before=np.full(3, floor)))  # never back
+    ramp = np.column_stack([floor + 0.01 * t] * 3)  # grows past its own median and never comes back
+    assert np.isnan(recovery_time(t, ramp, window=100, before=np.full(3, floor)))
     assert recovery_time(t, np.full((5000, 3), floor), window=100, before=np.full(3, floor)) == 0.0
 
 
