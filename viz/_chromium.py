@@ -14,6 +14,7 @@ from __future__ import annotations
 import asyncio
 import base64
 import io
+import os
 import json
 import shutil
 import subprocess
@@ -44,7 +45,8 @@ class Chromium:
         self.timeout = timeout
         self.requests: list[str] = []  # URLs the page asked for
         self.console: list[str] = []  # console messages and exceptions
-        self._profile = tempfile.TemporaryDirectory(prefix="hydroarm-chromium-")
+        # chromium's helper processes may still write to the profile as it exits: never fail on cleanup
+        self._profile = tempfile.TemporaryDirectory(prefix="hydroarm-chromium-", ignore_cleanup_errors=True)
         args = [binary, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
                 "--disable-background-networking", "--disable-component-update", "--disable-sync",
                 "--disable-extensions", "--disable-default-apps", "--mute-audio", "--hide-scrollbars",
@@ -180,8 +182,16 @@ class Chromium:
             except subprocess.TimeoutExpired:
                 self._proc.kill()
                 self._proc.wait()
+        try:  # and its helper processes (its own session, started with start_new_session=True)
+            os.killpg(self._proc.pid, 9)
+        except (ProcessLookupError, PermissionError):
+            pass
         self._loop.close()
-        self._profile.cleanup()
+        for _ in range(10):  # helper processes (renderer, crashpad) leave a moment after the browser
+            self._profile.cleanup()
+            if not os.path.exists(self._profile.name):
+                break
+            time.sleep(0.1)
 
     def __enter__(self) -> Chromium:
         return self

@@ -33,7 +33,7 @@ SERIES = {
     "x3d": (3, "N or N*m", "desired actuator force/torque (controller)"),
     "tau": (3, "N*m", "actuator joint torques"),
     "d_hat": (3, "N*m", "estimated load torque (observer)"),
-    "tau_load": (3, "N*m", "true load torque: nominal-model torque minus actuator torque"),
+    "tau_load": (3, "N*m", "true load torque d (Eq. 2): nominal-model torque minus hydraulic torque J_a x3"),
     "K1": (3, "1/s", "outer-loop gain K1 (fuzzy or fixed)"),
     "Km": (3, "1/s", "adaptive gain boost Km (FLS 2)"),
     "s1": (3, "rad/s", "outer sliding variable"),

@@ -212,12 +212,15 @@ def _log_sample(log, k, x, u, q_m, diag, plant, nominal, payload):
     log["u"][k] = u
     tau = plant.torques(x)
     log["tau"][k] = tau
-    log["x3"][k] = plant.actuator_forces(x)
+    x3 = plant.actuator_forces(x)
+    log["x3"][k] = x3
     log["payload_kg"][k] = payload
     if nominal is not None:
-        # true load torque: what the nominal model needs beyond the actuator torque (Eq. 1–2)
+        # true load torque d of Eq. 2: what the nominal model needs beyond the hydraulic torque
+        # J_a (A1 P1 − A2 P2); friction and end stops are part of d, as F_s, ΔF_d are in Eq. 2
         qdd = plant.arm.forward_dynamics(x[0:3], x[3:6], tau)
-        log["tau_load"][k] = nominal.inverse_dynamics(x[0:3], x[3:6], qdd) - tau
+        _, ja = plant.actuators.actuator_positions(x[0:3])
+        log["tau_load"][k] = nominal.inverse_dynamics(x[0:3], x[3:6], qdd) - ja * x3
     if diag is not None:
         for name in ("x3d", "d_hat", "K1", "Km", "s1", "s2", "saturated"):
             val = getattr(diag, name, None)

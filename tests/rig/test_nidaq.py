@@ -30,7 +30,7 @@ def fake(monkeypatch):
 
 
 def test_fake_mirrors_the_documented_nidaqmx_signatures():
-    nidaqmx = pytest.importorskip("nidaqmx")  # the real package (an optional extra)
+    import nidaqmx  # the real package: in the test extra, importable without NI's driver
     from nidaqmx.task import Timing
     from nidaqmx.task.collections import (
         AIChannelCollection,

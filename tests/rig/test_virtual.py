@@ -112,7 +112,9 @@ def test_rig_killed_mid_run_stops_with_a_clear_reason(exp, tmp_path):
 def test_dropped_and_delayed_datagrams_are_ridden_out_and_reported(exp, tmp_path):
     with VirtualRigProcess("--drop", "0.05", "--stall-ms", "20", "--stall-every", "0.5", "--seed", "3",
                            duration=40) as vr:
-        rig, rep = _run(exp, vr.port, 3.0, tmp_path, limits=loose_limits(watchdog_periods=100))
+        # the watchdog bound is loose on purpose: this shared VM itself stalls for up to ~80 ms
+        # (rig.machine.bare_late_max_us); the bound's own behaviour is the next test's
+        rig, rep = _run(exp, vr.port, 3.0, tmp_path, limits=loose_limits(watchdog_periods=400))
         counters = _counters(vr.stop())
     print(rep.summary(), counters)
     assert rep.status == "completed", rep.reason

@@ -65,3 +65,25 @@ def test_pack_model_rejects_other_joint_types():
         model.appendBodyToJoint(j, pin.Inertia.Random(), pin.SE3.Identity())
     with pytest.raises(ValueError, match="revolute"):
         _rigid.pack_model(model)
+
+
+def test_spool_dynamics_plant_compiled_equals_pinocchio_path():
+    """With second-order valves (state x = [q, q̇, p, x_v, ẋ_v]) both step paths agree, and the
+    spool lags the command: x_v rises toward u at the 80 Hz valve's rate, not at once."""
+    from hydroarm.actuators import ArmActuators
+    from hydroarm.sim.plant import Plant
+
+    acts = ArmActuators.paper(spool_dynamics=True)
+    fast = Plant(load_arm(payload_kg=5.0), acts)
+    ref = Plant(load_arm(payload_kg=5.0), acts, dynamics="pinocchio")
+    assert fast.n == 18
+    x = fast.initial_state([0.1, 0.6, 1.2], [0.0, 0.0, 0.0])
+    y = x.copy()
+    u = np.array([2.0, -1.0, 1.5])
+    fast.step(x, u, 1e-4, 10)  # 1 ms: ω t = 0.5 rad into an 80 Hz, ζ = 0.7 step response
+    assert np.all(np.abs(x[12:15]) < 0.3 * np.abs(u)) and np.all(np.sign(x[12:15]) == np.sign(u))
+    for _ in range(30):
+        fast.step(x, u, 1e-4, 10)
+    ref.step(y, u, 1e-4, 310)
+    assert np.allclose(x, y, rtol=1e-10, atol=1e-8)
+    assert np.allclose(x[12:15], u, rtol=0.02)  # settled after 31 ms

@@ -117,3 +117,24 @@ def test_rk4_substeps_align_with_control_period():
     res = simulate(sc, progress=False, controller=JointPD(sc.dt_control))
     assert np.allclose(np.diff(res.t), 1e-3)
     assert len(res) == 100
+
+
+def test_true_load_torque_includes_friction_like_eq2():
+    """Moving, without payload or model error: d = M̂ q̈ + Ĉ q̇ + Ĝ − J_a x3 = τ_actuators − J_a x3,
+    the (negative of the) friction torque the actuator layer's reference implementation computes."""
+    from hydroarm.sim import build_plant
+
+    sc = load_scenario("paper-sim-sine", overrides={
+        "duration": 0.3, "payload.masses": [0.0], "payload.times": [0.0], "initial.q": [0.1, 0.6, 1.2],
+        "sensors.angle_noise_rad": 0.0, "sensors.pressure_noise_Pa": 0.0, "sensors.velocity_noise_rad_s": 0.0})
+    ctrl = ProfileCommand(sc.dt_control, lambda t: np.array([2.0, -1.5, 1.0]), model_arm=load_arm())
+    res = simulate(sc, progress=False, controller=ctrl)
+    plant = build_plant(sc)
+    acts = plant.actuators
+    k = len(res) - 1
+    x = np.concatenate([res.q[k], res.qd[k], res.p[k]])
+    _, ja = acts.actuator_positions(res.q[k])
+    friction = ja * res.x3[k] - acts.joint_torques_reference(res.q[k], res.qd[k], res.p[k])
+    assert np.abs(res.qd[k]).min() > 0.05 and np.abs(friction).min() > 1.0  # really moving, really rubbing
+    assert np.allclose(res.tau_load[k], -friction, rtol=1e-6, atol=1e-6)
+    assert np.allclose(plant.torques(x), ja * res.x3[k] - friction, atol=1e-6)
