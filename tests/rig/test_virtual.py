@@ -136,7 +136,9 @@ def test_the_watchdog_bound_stops_the_loop_safely(exp, tmp_path):
 
 
 def test_virtual_rig_goes_to_the_safe_command_when_commands_stop():
-    with VirtualRigProcess("--hold-ms", "50", duration=20) as vr:
+    # a 250 ms hold: this shared VM stalls processes for up to ~80 ms, which a 50 ms hold (the
+    # default) would turn into spurious expiries while the test is still sending
+    with VirtualRigProcess("--hold-ms", "250", duration=20) as vr:
         s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         s.bind(("127.0.0.1", 0))
         s.connect(("127.0.0.1", vr.port))
@@ -144,9 +146,9 @@ def test_virtual_rig_goes_to_the_safe_command_when_commands_stop():
         s.send(P.encode_hello(1))
         applied, t_stop, seq = [], None, 1
         start = time.monotonic()
-        while time.monotonic() - start < 1.0:  # 0.3 s of commands, then silence
+        while time.monotonic() - start < 1.4:  # 0.6 s of commands, then silence
             now = time.monotonic() - start
-            if now < 0.3:
+            if now < 0.6:
                 seq += 1
                 s.send(P.encode_command(seq, [0.5, 0.0, 0.0]))
             elif t_stop is None:
@@ -161,9 +163,9 @@ def test_virtual_rig_goes_to_the_safe_command_when_commands_stop():
                     applied.append((now, body[4][0], flags))
             time.sleep(5e-4)
         s.close()
-    during = [a for t, a, f in applied if 0.1 < t < 0.29]
-    after = [(a, f) for t, a, f in applied if t > t_stop + 0.15]
-    held = [a for t, a, f in applied if t_stop + 0.005 < t < t_stop + 0.03]
+    during = [a for t, a, f in applied if 0.1 < t < 0.59]
+    after = [(a, f) for t, a, f in applied if t > t_stop + 0.45]
+    held = [a for t, a, f in applied if t_stop + 0.01 < t < t_stop + 0.15]
     assert during and all(a == 0.5 for a in during)
     assert held and all(a == 0.5 for a in held)  # held for the bounded time ...
     assert after and all(a == 0.0 and f & P.FLAG_HOLD_EXPIRED for a, f in after)  # ... then 0 V by itself
