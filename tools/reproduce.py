@@ -1,6 +1,7 @@
 """Regenerate docs/reproduction.md: the paper's six cases, figures and metrics from the current code.
 
-``make reproduce`` (or ``python tools/reproduce.py [--cases a,b] [--duration S]``) runs every case
+``make reproduce`` (or ``python tools/reproduce.py [--cases a,b] [--duration S]``; a partial or
+shortened run writes ``out/reproduction/reproduction.md`` and leaves the doc alone) runs every case
 with the controllers the paper compares, writes PNG figures under ``docs/reproduction/<case>/``,
 and writes ``docs/reproduction.md`` with each case's metrics table and whether the paper's claim
 holds here (AFBSMC smallest error and overshoot at payload changes, then FBSMC, then BSMC). The
@@ -113,8 +114,14 @@ def main(argv=None) -> int:
     discussion = DOCS / "reproduction-discussion.md"
     if discussion.is_file():
         lines += [discussion.read_text()]
-    (DOCS / "reproduction.md").write_text("\n".join(lines))
-    print(f"wrote {DOCS / 'reproduction.md'}")
+    full = cases == list(CASES) and not args.duration
+    target = DOCS / "reproduction.md" if full else runs / "reproduction.md"  # a partial run never replaces the doc
+    if not full:
+        text = "\n".join(lines).replace("](reproduction/", f"]({(DOCS / 'reproduction').as_posix()}/")
+    else:
+        text = "\n".join(lines)
+    target.write_text(text)
+    print(f"wrote {target}")
     return 0
 
 
