@@ -2,8 +2,8 @@
 
 All errors are e = q − q_d [rad] (reported also in deg for reading). Per joint and overall RMSE
 and max |e| over the whole run and over each payload segment; peak error and recovery time after
-each payload change (time until the 0.1 s moving RMS error is back within 1.5× its level before
-the change, :func:`recovery_time`); RMS voltage; fraction of time in saturation; chattering index (total
+each payload change (time for the 50 ms moving RMS of ‖e‖ to fall to half its peak,
+:func:`recovery_time`); RMS voltage; fraction of time in saturation; chattering index (total
 variation of u per second [V/s]); observer error RMS (d̂ − τ_load).
 """
 
@@ -18,28 +18,24 @@ def _rms(x, axis=0):
     return np.sqrt(np.mean(np.square(x), axis=axis)) if len(x) else np.full(np.shape(x)[1:], np.nan)
 
 
-def recovery_time(t, err, window: int, before) -> float:
-    """Seconds from ``t[0]`` (a payload change) until the error has recovered: the first time,
-    after it first rises above its normal level, that the moving RMS of every joint's error over
-    ``window`` samples is back within 1.5× that level plus 1e-4 rad. The normal level of a joint is
-    the larger of its RMS over the 0.5 s before the change (``before``, shape (3,)) and the median
-    of its moving RMS over the segment (the new normal under the new payload). 0 if the change
-    never raises the error above normal; NaN if it does not come back within the segment."""
+def recovery_time(t, err, window: int, search: int) -> float:
+    """Seconds from ``t[0]`` (a payload change) until the error has recovered half-way: the first
+    time after its peak (within the first ``search`` samples) that the moving RMS of the error norm
+    ‖e‖ over ``window`` samples is down to half that peak. NaN if it is not within the segment.
+
+    A half-decay time, because a tracking error along a trajectory has no fixed steady level to
+    settle to (the payload also changes the level itself), while its peak after a step is sharp."""
     n = len(t)
     if n < window + 1:
         return float("nan")
-    sq = np.square(err)
-    c = np.cumsum(np.vstack([np.zeros((1, err.shape[1])), sq]), axis=0)
+    sq = np.sum(np.square(err), axis=1)
+    c = np.concatenate([[0.0], np.cumsum(sq)])
     mov = np.sqrt((c[window:] - c[:-window]) / window)  # mov[i]: samples i .. i+window-1
-    bound = 1.5 * np.maximum(np.asarray(before), np.median(mov, axis=0)) + 1e-4
-    exceeded = np.any(mov > bound, axis=1)
-    if not exceeded.any():
-        return 0.0
-    after_peak = np.argmax(exceeded)  # the disturbance shows first ...
-    back = np.nonzero(~exceeded[after_peak:])[0]  # ... then the error comes back
-    if len(back) == 0:
+    k_peak = int(np.argmax(mov[:max(1, min(search, len(mov)))]))
+    below = np.nonzero(mov[k_peak:] <= 0.5 * mov[k_peak])[0]
+    if len(below) == 0:
         return float("nan")
-    return float(t[after_peak + back[0] + window - 1] - t[0])
+    return float(t[k_peak + below[0] + window - 1] - t[0])
 
 
 def compute_metrics(result) -> dict:
@@ -82,9 +78,8 @@ def compute_metrics(result) -> dict:
         if a > 0:
             window = e[a:min(b, a + int(round(2.0 / dt)))]
             seg["peak_error_after_change_rad"] = np.abs(window).max(axis=0).tolist()
-            pre = e[max(0, a - int(round(0.5 / dt))):a]
-            seg["recovery_time_s"] = recovery_time(t[a:b], e[a:b], window=max(1, int(round(0.1 / dt))),
-                                                   before=np.sqrt(np.mean(np.square(pre), axis=0)))
+            seg["recovery_time_s"] = recovery_time(t[a:b], e[a:b], window=max(1, int(round(0.05 / dt))),
+                                                   search=int(round(2.0 / dt)))
         segments.append(seg)
     m["segments"] = segments
     return m
@@ -112,7 +107,8 @@ def metrics_table(metrics: dict[str, dict]) -> str:
     if len(segs) > 1:
         head = " | ".join(f"{s['t_start_s']:g}–{s['t_end_s']:.3g} s, {s['payload_kg']:g} kg" for s in segs)
         lines += ["", f"Overall RMSE [deg] per payload segment, and peak error [deg] / recovery time [s] after "
-                      f"each change:", "", f"| controller | {head} |", "|---|" + "---|" * len(segs)]
+                      f"each change (rec.: time for the error's 50 ms moving RMS to halve from its peak; nan: "
+                      f"not within the segment, the load keeps the error up):", "", f"| controller | {head} |", "|---|" + "---|" * len(segs)]
         for name, m in metrics.items():
             cells = []
             for s in m["segments"]:

@@ -35,19 +35,20 @@ def test_rmse_max_and_chattering_closed_forms():
     assert m["observer_error_rms_Nm"] is None  # no observer
 
 
-def test_recovery_time_of_an_exponential_decay():
-    """e = floor + 0.01 e^{−t/τ} after a change, floor before it: the 0.1 s moving RMS is back
-    within 1.5× floor (+1e-4 rad) when 0.01 e^{−t_mid/τ} ≈ 0.5 floor + 1e-4, t_mid = window middle."""
-    dt, tau, floor = 1e-3, 0.2, 2e-3
+def test_recovery_time_is_the_half_decay_time():
+    """e = A e^{−t/τ} on each joint: ‖e‖'s moving RMS halves τ ln 2 after its peak (at the start);
+    the window's length shifts the reported time by the window (end of the first halved window)."""
+    dt, tau = 1e-3, 0.2
     t = np.arange(5000) * dt
-    e = np.column_stack([floor + 0.01 * np.exp(-t / tau)] * 3)
-    rec = recovery_time(t, e, window=100, before=np.full(3, floor))
-    t_mid = tau * np.log(0.01 / (0.5 * floor + 1e-4))
-    expected = t_mid - 0.05 + 0.1  # the window starts 0.05 s before its middle and is reported at its end
-    assert abs(rec - expected) < 0.02, (rec, expected)
-    ramp = np.column_stack([floor + 0.01 * t] * 3)  # grows past its own median and never comes back
-    assert np.isnan(recovery_time(t, ramp, window=100, before=np.full(3, floor)))
-    assert recovery_time(t, np.full((5000, 3), floor), window=100, before=np.full(3, floor)) == 0.0
+    e = np.column_stack([0.01 * np.exp(-t / tau)] * 3)
+    rec = recovery_time(t, e, window=50, search=2000)
+    assert abs(rec - (tau * np.log(2) + 0.05)) < 0.003, rec
+    # a bump that peaks later: measured from its peak on, reported from the change
+    bump = np.column_stack([np.where(t < 0.5, 0.02 * t, 0.01 * np.exp(-(t - 0.5) / tau))] * 3)
+    rec2 = recovery_time(t, bump, window=50, search=2000)
+    assert abs(rec2 - (0.5 + tau * np.log(2) + 0.05)) < 0.03, rec2
+    growing = np.column_stack([0.01 * t] * 3)  # peaks at the end of the search and never halves
+    assert np.isnan(recovery_time(t, growing, window=50, search=5000))
 
 
 def test_segments_follow_the_payload_schedule():
@@ -58,4 +59,4 @@ def test_segments_follow_the_payload_schedule():
     m = compute_metrics(fake_result(e, payload=payload))
     assert [s["payload_kg"] for s in m["segments"]] == [5.0, 20.0]
     assert np.isclose(m["segments"][1]["peak_error_after_change_rad"][1], 0.05)
-    assert 0.09 < m["segments"][1]["recovery_time_s"] < 0.25
+    assert 0.09 < m["segments"][1]["recovery_time_s"] < 0.16  # the bump lasts 0.1 s, window 0.05 s
