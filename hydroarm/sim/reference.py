@@ -5,7 +5,8 @@
 - ``joint-sawtooth``: the "tooth saw" of Sec. 4 Case 1, a triangle wave offset ± A of the given
   period whose corners are rounded by input shaping: the triangle is convolved with a moving
   average of width ``blend`` twice (a two-impulse-train shaper applied to the velocity), so q̇_d is
-  continuous and q̈_d bounded. Computed in closed form.
+  continuous and q̈_d bounded. Computed on a grid of blend/200 and interpolated (q̇_d agrees with
+  the finite difference of q_d to 2e-4 rad/s, tests/sim/test_reference.py).
 - ``joint-step``: step targets at given times, each transition a quintic (minimum-jerk) of
   duration ``blend`` (Sec. 5 Case 3).
 - ``task-ellipse`` / ``task-printed``: Sec. 4 Case 3, Px = cx + ax sin(ωt), Py = cy + ay cos(ωt)
@@ -34,8 +35,8 @@ def _sine(ref, t):
 def _sawtooth(ref, t):
     # velocity of a triangle wave is a square wave of amplitude 4A/period; smoothing the square wave
     # by a moving average of width b gives trapezoidal velocity (continuous), and a second moving
-    # average gives continuous acceleration. We compute q by integrating the shaped velocity exactly
-    # on a fine grid (trapezoid on a grid 100x finer than the blend time is exact to < 1e-9 rad).
+    # average gives continuous acceleration. q is the trapezoid-rule integral of the shaped
+    # velocity on a grid of b/200.
     A = np.radians(ref.amplitude_deg)
     off = np.radians(ref.offset_deg)
     T, b = ref.period, min(ref.blend, ref.period / 4)
