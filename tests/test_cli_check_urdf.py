@@ -30,6 +30,12 @@ def test_summary_of_each_variant(name, capsys):
         assert word in out
     if name == "hydroarm_point_mass.urdf":
         assert "equals Pinocchio" in out
+        verdicts = {line.split()[0] + (line.split()[1] if line.startswith(("FK", "J0")) else ""): line.split()[-1]
+                    for line in out.splitlines() if line.endswith(("agrees", "differs"))}
+        # docs/paper-notes.md findings 1, 4, 5, 6: only m11 of M, g2/g3, FK z and J11/J32/J33 differ
+        assert verdicts["m11"] == "differs" and verdicts["m22"] == verdicts["m23"] == "agrees"
+        assert verdicts["g2"] == verdicts["g3"] == "differs" and verdicts["FKz"] == "differs"
+        assert [k for k, v in verdicts.items() if k.startswith("J0") and v == "differs"] == ["J011", "J032", "J033"]
 
 
 def test_summary_of_reduced_example_robot(capsys):

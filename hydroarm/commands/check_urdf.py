@@ -57,10 +57,11 @@ def paper_structure(arm: Arm) -> PaperModel | None:
     )
 
 
-def compare(arm: Arm, model: PaperModel, n: int, seed: int = 0) -> dict[str, float]:
-    """Largest |model − Pinocchio| of M, C, G, FK, J0 over ``n`` random states within limits."""
+def compare(arm: Arm, model: PaperModel, n: int, seed: int = 0) -> dict[str, np.ndarray]:
+    """Largest |model − Pinocchio| of each element of M, C, G, FK, J0 over ``n`` random states
+    within the limits (arrays of the terms' shapes)."""
     rng = np.random.default_rng(seed)
-    worst = dict.fromkeys(("M", "C", "G", "FK", "J0"), 0.0)
+    worst = {"M": np.zeros((3, 3)), "C": np.zeros((3, 3)), "G": np.zeros(3), "FK": np.zeros(3), "J0": np.zeros((3, 3))}
     for _ in range(n):
         q = rng.uniform(arm.lower_limits, arm.upper_limits)
         v = rng.uniform(-2.0, 2.0, 3)
@@ -72,8 +73,25 @@ def compare(arm: Arm, model: PaperModel, n: int, seed: int = 0) -> dict[str, flo
             "J0": (model.ee_jacobian(q), arm.ee_jacobian(q)),
         }
         for k, (a, b) in pairs.items():
-            worst[k] = max(worst[k], float(np.abs(a - b).max()))
+            worst[k] = np.maximum(worst[k], np.abs(a - b))
     return worst
+
+
+def _elements(worst: dict[str, np.ndarray]):
+    """(label, value) for each element, e.g. ("m23", …), ("C31", …), ("g2", …), ("z", …)."""
+    for i in range(3):
+        for j in range(i, 3):
+            yield f"m{i + 1}{j + 1}", worst["M"][i, j]
+    for i in range(3):
+        for j in range(3):
+            yield f"C{i + 1}{j + 1}", worst["C"][i, j]
+    for i in range(3):
+        yield f"g{i + 1}", worst["G"][i]
+    for i, axis in enumerate("xyz"):
+        yield f"FK {axis}", worst["FK"][i]
+    for i in range(3):
+        for j in range(3):
+            yield f"J0 {i + 1}{j + 1}", worst["J0"][i, j]
 
 
 def run(args: argparse.Namespace) -> int:
@@ -99,11 +117,14 @@ def run(args: argparse.Namespace) -> int:
           f"point masses m2={model.m2:g} m3={model.m3:g} [kg] for Appendix A")
     rows = {v: compare(arm, PaperModel(v, model.m2, model.m3, model.l1, model.l2, model.l3, model.g), args.states)
             for v in ("corrected", "printed")}
-    print(f"Appendix A/B vs Pinocchio, max |difference| over {args.states} random states:")
-    print(f"{'term':<6}{'corrected':>14}{'printed':>14}")
-    for k in rows["corrected"]:
-        print(f"{k:<6}{rows['corrected'][k]:>14.3e}{rows['printed'][k]:>14.3e}")
-    agree = all(v <= 1e-9 for v in rows["corrected"].values())
+    print(f"Appendix A/B vs Pinocchio, element by element, max |difference| over {args.states} random states"
+          f" (docs/paper-notes.md explains each disagreement):")
+    print(f"{'term':<8}{'corrected':>12}{'printed':>12}  printed")
+    corrected = dict(_elements(rows["corrected"]))
+    for label, value in _elements(rows["printed"]):
+        verdict = "agrees" if value <= 1e-9 else "differs"
+        print(f"{label:<8}{corrected[label]:>12.2e}{value:>12.2e}  {verdict}")
+    agree = all(float(v.max()) <= 1e-9 for v in rows["corrected"].values())
     print("corrected model " + ("equals Pinocchio (<= 1e-9)" if agree else
           "differs: this URDF's inertia is not Appendix A's point masses (see docs/paper-notes.md)"))
     return 0
