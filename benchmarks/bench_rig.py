@@ -12,6 +12,9 @@ compute p99 ≤ 200 [us], missed deadlines ≤ 0.5 [%]):
 - ``rig.virtual.missed_deadlines_pct``: periods whose command was not written before the next
   deadline (skipped periods included);
 - ``rig.virtual.stale_reads_pct``: periods without a fresh state from the rig;
+- ``rig.virtual_busywait.compute_p99_us`` / ``_missed_deadlines_pct`` / ``_stale_reads_pct``: a
+  second run that never sleeps (``run_loop(spin_s=period)``, ``UdpRig(read_wait=0)``): on a VM
+  whose virtual CPU is slow to wake, this trades one core for the deadlines;
 - ``rig.virtual.rmse_max_deg`` and ``rig.sim.rmse_max_deg``: the largest per-joint tracking RMSE
   after the first second, on the virtual rig (measured angles) and in the simulator (same
   scenario, same controller type);
@@ -67,40 +70,45 @@ def _bare_pacer(seconds: float = 5.0) -> tuple[float, float]:
     return 100.0 * float(np.mean(late > 1e-3)), float(late.max() * 1e6)
 
 
-def run() -> dict[str, float]:
+def _loop_run(sc, spin_s: float, read_wait: float):
+    """One 20 s run of the loop against a fresh virtual rig; returns (report, log)."""
     from hydroarm.arm import load_arm
-    from hydroarm.rig import (
-        SafetyLimits,
-        UdpRig,
-        build_rig_controller,
-        reference_table,
-        run_loop,
-    )
-    from hydroarm.sim import load_result, load_scenario, simulate
+    from hydroarm.rig import SafetyLimits, UdpRig, build_rig_controller, reference_table, run_loop
+    from hydroarm.sim import load_result
 
-    sc = load_scenario(SCENARIO, {"duration": DURATION})
-    bare_missed, bare_max = _bare_pacer()
-    load0 = os.getloadavg()[0]
     proc, port = _start_virtual()
     try:
-        rig = UdpRig(port=port, connect_timeout=20.0)
+        rig = UdpRig(port=port, connect_timeout=20.0, read_wait=read_wait)
         ctrl = build_rig_controller(sc, None, 1000.0)
         limits = replace(SafetyLimits.default(), watchdog_periods=1000, late_periods=1000, velocity=np.full(3, 10.0))
         with tempfile.TemporaryDirectory() as tmp, rig:
             q0 = rig.read().q
             ref = reference_table(sc.reference, 1000.0, DURATION, load_arm(), q0)
-            rep = run_loop(rig, ctrl, ref, duration=DURATION, limits=limits, log_dir=f"{tmp}/log", scenario=sc)
+            rep = run_loop(rig, ctrl, ref, duration=DURATION, limits=limits, log_dir=f"{tmp}/log", scenario=sc,
+                           spin_s=spin_s)
             log = load_result(f"{tmp}/log")
     finally:
         proc.terminate()
         proc.communicate(timeout=15)
+    return rep, log
+
+
+def run() -> dict[str, float]:
+    from hydroarm.rig import build_rig_controller
+    from hydroarm.sim import load_scenario, simulate
+
+    sc = load_scenario(SCENARIO, {"duration": DURATION})
+    bare_missed, bare_max = _bare_pacer()
+    load0 = os.getloadavg()[0]
+    rep, log = _loop_run(sc, spin_s=2e-4, read_wait=3e-4)  # the defaults
+    spin, _ = _loop_run(sc, spin_s=1e-3, read_wait=0.0)  # busy-wait the whole period, never sleep
     e = (log.q_meas - log.q_d)[log.t >= 1.0]
     sim = simulate(sc, progress=False, controller=build_rig_controller(sc, None, 1000.0))
     e_sim = (sim.q - sim.q_d)[sim.t >= 1.0]
     tm = rep.timing
     print(f"# rig.virtual: {rep.status}: {rep.reason}; {rep.samples} of {rep.periods} periods; "
-          f"scheduler {tm['scheduler']}; load average before {load0:.2f}, after {os.getloadavg()[0]:.2f}",
-          file=sys.stderr)
+          f"scheduler {tm['scheduler']}; load average before {load0:.2f}, after {os.getloadavg()[0]:.2f}; "
+          f"busy-wait run: {spin.status}", file=sys.stderr)
     return {
         "rig.virtual.compute_p50_us": tm["compute_p50_us"],
         "rig.virtual.compute_p99_us": tm["compute_p99_us"],
@@ -109,6 +117,9 @@ def run() -> dict[str, float]:
         "rig.virtual.wake_late_p99_us": tm["wake_late_p99_us"],
         "rig.virtual.missed_deadlines_pct": tm["missed_deadlines_pct"],
         "rig.virtual.stale_reads_pct": 100.0 * rep.watchdog["stale_reads"] / max(rep.samples, 1),
+        "rig.virtual_busywait.compute_p99_us": spin.timing["compute_p99_us"],
+        "rig.virtual_busywait.missed_deadlines_pct": spin.timing["missed_deadlines_pct"],
+        "rig.virtual_busywait.stale_reads_pct": 100.0 * spin.watchdog["stale_reads"] / max(spin.samples, 1),
         "rig.virtual.rmse_max_deg": float(np.degrees(np.sqrt(np.mean(e**2, axis=0))).max()),
         "rig.sim.rmse_max_deg": float(np.degrees(np.sqrt(np.mean(e_sim**2, axis=0))).max()),
         "rig.machine.bare_missed_pct": bare_missed,

@@ -23,7 +23,10 @@ The FBSMC of :mod:`hydroarm.control.fbsmc` plus the nonlinear disturbance observ
 
 The observer has the controller's nominal arm as its model and is handed the M and C q̇ + G this
 controller has already computed for the sample (one CRBA, Coriolis and gravity evaluation per
-update, shared).
+update, shared). Steps 1–4 and the law run in one compiled call
+(:func:`hydroarm.control._fused_kernel.afbsmc_step`, with the observer's corrected-variant step);
+:attr:`AFBSMC.observer` is the same observer object, brought up to the latest sample's state when
+read.
 
 References
 ----------
@@ -35,12 +38,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from hydroarm.control import _bsmc_kernel as _k
+from hydroarm.control import _fused_kernel as _f
 from hydroarm.control.fbsmc import FBSMC, _check_fls
 from hydroarm.control.fuzzy import JointFuzzySystems, load_fls2
 from hydroarm.control.gains import Gains
 from hydroarm.control.observer import DisturbanceObserver
-from hydroarm.errors import MeasurementError
 
 __all__ = ["AFBSMC"]
 
@@ -60,45 +62,24 @@ class AFBSMC(FBSMC):
         super().__init__(arm, actuators, dt, gains, voltage_limit=voltage_limit, fls1=fls1)
         self._fls2 = _check_fls("fls2", load_fls2() if fls2 is None else fls2)
         self._observer = DisturbanceObserver(arm, self.gains.alpha, self.dt, method=observer_method)
-        self._M = np.zeros((3, 3))
-        self._n = np.zeros(3)
-        self._ff = self.gains.d_hat_feedforward
-        self._tau = np.zeros(3)
-        self._tau_prev = np.zeros(3)
-        self._tau_mean = np.zeros(3)
-        self._started = False
+        self._fb, self._hb = self._fls2.kernel_pack
+        self._cfg[_f.C_FF] = float(self.gains.d_hat_feedforward)
+        self._cfg[_f.C_ALPHA] = float(self.gains.alpha)
+        self._cfg[_f.C_EXACT] = 1.0 if observer_method == "exact" else 0.0
 
     @property
     def observer(self) -> DisturbanceObserver:
+        """The observer (gain, discretisation), holding the state of the latest sample."""
+        st = self._obs
+        if st[_f.B_FLAG, 0] != 0.0:
+            self._observer.set_state(st[_f.B_DHAT], st[_f.B_QD], st[_f.B_M:_f.B_M + 3], st[_f.B_N])
         return self._observer
 
     @property
     def fls2(self) -> JointFuzzySystems:
         return self._fls2
 
-    def reset(self) -> None:
-        super().reset()
-        self._started = False
-
-    def _outer_gains(self, measurement, reference, M, C, G):
-        q, qd = measurement.q, measurement.qd
-        K1 = self._fuzzy_k1(q, qd, reference)  # raises MeasurementError on NaN
-        _k.model_terms(M, C, G, qd, self._M, self._n)
-        tau = self._tau
-        _k.joint_torques(q, measurement.p, self._prm, tau)
-        obs = self._observer
-        if not self._started:
-            if not _k.finite(measurement.p):
-                raise MeasurementError(f"{self.name}: non-finite pressures {np.asarray(measurement.p)} [Pa]")
-            obs.reset(q, qd)
-            d_hat = np.zeros(3)
-            self._started = True
-        else:
-            np.add(self._tau_prev, tau, out=self._tau_mean)
-            self._tau_mean *= 0.5
-            d_hat = obs.update(q, qd, self._tau_mean, M=self._M, n=self._n)
-        self._tau_prev[:] = tau
-        Km = self._fls2(d_hat, d_hat)
-        K1s = K1 + Km  # Eq. 35
-        d_ff = d_hat * self._ff if self._ff else self._zero
-        return K1s, self._eta_ratio * K1s, K1, Km, d_hat, d_ff
+    def _step(self, q, qd, p, reference, M, C, G) -> int:
+        return _f.afbsmc_step(q, qd, p, reference.q_d, reference.qd_d, reference.qdd_d, M, C, G,
+                              self._fa, self._ha, self._fb, self._hb, self._cfg, self._g, self._scal,
+                              self._prm, self._work)

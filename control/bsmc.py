@@ -59,7 +59,8 @@ Controllers.
 **Saturation**: U is clipped to ±voltage_limit [V]; ``Diagnostics.saturated`` flags the joints
 whose unclipped U (with this sample's full integration step) was past it.
 
-The law is evaluated in one compiled call (:mod:`hydroarm.control._bsmc_kernel`); M, C, G come
+The law is evaluated in one compiled call (:mod:`hydroarm.control._bsmc_kernel`, composed with
+the fuzzy systems and the observer in :mod:`hydroarm.control._fused_kernel`); M, C, G come
 from ``pin.crba``, ``pin.computeCoriolisMatrix`` and ``pin.computeGeneralizedGravity`` on the
 controller's own model/data.
 
@@ -77,8 +78,9 @@ import numpy as np
 import pinocchio as pin
 
 from hydroarm.control import _bsmc_kernel as _k
+from hydroarm.control import _fused_kernel as _f
 from hydroarm.control.gains import Gains
-from hydroarm.control.interface import Command, Controller, Diagnostics, Measurement, Reference
+from hydroarm.control.interface import Command, Controller, Measurement, Reference, command_from_record
 from hydroarm.errors import MeasurementError, ParameterError, SimulationDiverged
 
 __all__ = ["BSMC"]
@@ -145,8 +147,13 @@ class BSMC(Controller):
         self._K1 = np.array(gains.K1, dtype=np.float64)
         self._eta = np.array(gains.eta, dtype=np.float64)
         self._zero = np.zeros(3)
-        self._state = np.zeros((_k.N_STATE, 3))
-        self._out = np.zeros((_k.N_OUT, 3))
+        # one work array for the compiled step (_fused_kernel); the blocks are views into it
+        self._work = np.zeros((_f.N_WORK, 3))
+        self._state = self._work[_f.W_STATE:_f.W_STATE + _k.N_STATE]
+        self._out = self._work[_f.W_OUT:_f.W_OUT + _k.N_OUT]
+        self._rec = self._work[_f.W_REC:_f.W_REC + _f.N_REC]
+        self._obs = self._work[_f.W_OBS:_f.W_OBS + _f.N_OBS]
+        self._cfg = np.zeros(_f.N_CFG)
         self.reset()
 
     # ---- description -------------------------------------------------------------------------
@@ -181,17 +188,15 @@ class BSMC(Controller):
 
     # ---- interface ---------------------------------------------------------------------------
     def reset(self) -> None:
-        """Zero υ2 and the ẋ3d filter; the next sample starts them afresh."""
-        self._state[:] = 0.0
+        """Zero υ2, the ẋ3d filter (and the observer of AFBSMC); the next sample starts them afresh."""
+        self._work[:] = 0.0
         self._state[_k.X_FIRST, 0] = 1.0
 
-    def _outer_gains(self, measurement: Measurement, reference: Reference, M, C, G):
-        """(K1 used, η, K1 to log, Km, d̂, d_ff) for this sample; BSMC: the fixed gains.
-
-        ``M`` (upper triangle), ``C``, ``G``: the nominal model at the measured state. The
-        subclasses schedule K1 and η (FBSMC) and add the observer (AFBSMC).
-        """
-        return self._K1, self._eta, self._K1, None, None, self._zero
+    def _step(self, q, qd, p, reference: Reference, M, C, G) -> int:
+        """One compiled sample into ``self._rec``; returns the kernel's status. BSMC: the fixed
+        gains. The subclasses schedule K1 and η (FBSMC) and add the observer (AFBSMC)."""
+        return _f.bsmc_record_step(q, qd, p, reference.q_d, reference.qd_d, reference.qdd_d, M, C, G, self._K1,
+                                   self._eta, self._g, self._scal, self._prm, self._work)
 
     def update(self, t: float, measurement: Measurement, reference: Reference) -> Command:
         """One control step (Eq. 17–29); raises MeasurementError on a non-finite input."""
@@ -204,14 +209,10 @@ class BSMC(Controller):
             G = pin.computeGeneralizedGravity(model, data, q)
         except (TypeError, ValueError, RuntimeError) as exc:
             raise MeasurementError(f"{self.name}: bad measurement at t = {t!r} [s]: {exc}") from None
-        K1, eta, K1_log, Km, d_hat, d_ff = self._outer_gains(measurement, reference, M, C, G)
-        out = self._out
-        status = _k.bsmc_step(q, qd, measurement.p, reference.q_d, reference.qd_d, reference.qdd_d, M, C, G,
-                              K1, eta, d_ff, self._g, self._scal, self._prm, self._state, out)
+        status = self._step(q, qd, measurement.p, reference, M, C, G)
         if status != _k.OK:
             self._raise(status, t, measurement, reference)
-        return Command(out[_k.O_U], Diagnostics(s1=out[_k.O_S1], s2=out[_k.O_S2], x3d=out[_k.O_X3D], K1=K1_log, Km=Km,
-                                                d_hat=d_hat, saturated=out[_k.O_SAT] != 0.0))
+        return command_from_record(self._rec)
 
     def _raise(self, status: int, t, measurement, reference) -> None:
         if status == _k.BAD_INPUT:
@@ -219,6 +220,9 @@ class BSMC(Controller):
                 ("q", measurement.q), ("qd", measurement.qd), ("p", measurement.p), ("q_d", reference.q_d),
                 ("qd_d", reference.qd_d), ("qdd_d", reference.qdd_d)) if not np.isfinite(np.asarray(v, float)).all()]
             raise MeasurementError(f"{self.name}: non-finite input at t = {t!r} [s]: {', '.join(bad)}")
+        if status == _f.BAD_OBSERVER:
+            raise MeasurementError(f"{self.name}: observer estimate is not finite at t = {t!r} [s] "
+                                   f"(q = {np.asarray(measurement.q)}, p = {np.asarray(measurement.p)})")
         raise SimulationDiverged(f"{self.name}: non-finite valve command at t = {t!r} [s] "
                                  f"(x3d = {self._out[_k.O_X3D]}, q = {np.asarray(measurement.q)})")
 

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from hydroarm.control import _fused_kernel as _f
 from hydroarm.control.bsmc import BSMC
 from hydroarm.control.fuzzy import JointFuzzySystems, load_fls1
 from hydroarm.control.gains import Gains
@@ -39,21 +40,14 @@ class FBSMC(BSMC):
                  fls1: JointFuzzySystems | None = None) -> None:
         super().__init__(arm, actuators, dt, gains, voltage_limit=voltage_limit)
         self._fls1 = _check_fls("fls1", load_fls1() if fls1 is None else fls1)
-        self._eta_ratio = self.gains.eta_ratio
-        self._e = np.empty(3)
-        self._ed = np.empty(3)
+        self._eta_ratio = float(self.gains.eta_ratio)
+        self._cfg[_f.C_ETA_RATIO] = self._eta_ratio
+        self._fa, self._ha = self._fls1.kernel_pack
 
     @property
     def fls1(self) -> JointFuzzySystems:
         return self._fls1
 
-    def _fuzzy_k1(self, q, qd, reference) -> np.ndarray:
-        """K1 = FLS1(e, ė) per joint [N·m·s/rad] (MeasurementError on NaN)."""
-        e, ed = self._e, self._ed
-        np.subtract(q, reference.q_d, out=e)
-        np.subtract(qd, reference.qd_d, out=ed)
-        return self._fls1(e, ed)
-
-    def _outer_gains(self, measurement, reference, M, C, G):
-        K1 = self._fuzzy_k1(measurement.q, measurement.qd, reference)
-        return K1, self._eta_ratio * K1, K1, None, None, self._zero
+    def _step(self, q, qd, p, reference, M, C, G) -> int:
+        return _f.fbsmc_step(q, qd, p, reference.q_d, reference.qd_d, reference.qdd_d, M, C, G,
+                             self._fa, self._ha, self._cfg, self._g, self._scal, self._prm, self._work)

@@ -201,6 +201,7 @@ class JointFuzzySystems:
         self._i1 = np.array(self.input1_joint, np.int64)
         self._i2 = np.array(self.input2_joint, np.int64)
         self._identity = self.input1_joint == self.input2_joint == tuple(range(n))
+        self._pack = None
 
     @classmethod
     def from_toml(cls, path: str | Path, n_joints: int = 3) -> JointFuzzySystems:
@@ -226,6 +227,18 @@ class JointFuzzySystems:
     @property
     def n_joints(self) -> int:
         return len(self.systems)
+
+    @property
+    def kernel_pack(self) -> tuple[np.ndarray, np.ndarray]:
+        """The bank as two flat arrays (float64 tables, int64 header + rules + pairings) for the
+        compiled controllers (:func:`hydroarm.control._fused_kernel.fls_eval`): one call with two
+        arrays instead of nine. Private to the controllers; do not modify."""
+        if self._pack is None:
+            from hydroarm.control._fused_kernel import pack_fls
+
+            self._pack = pack_fls(self._tri1, self._uni1, self._tri2, self._uni2, self._trio, self._unio,
+                                  self.rule_index, self._i1, self._i2)
+        return self._pack
 
     def __call__(self, x1, x2) -> np.ndarray:
         """Outputs of all joints, shape (n_joints,), from per-joint inputs ``x1``, ``x2``.

@@ -207,6 +207,34 @@ class Command:
             raise ParameterError(f"Command.diagnostics must be a Diagnostics, got {type(d).__name__}")
 
 
+def command_from_record(rec: np.ndarray) -> Command:
+    """A :class:`Command` from a compiled controller's record (rows U, s1, s2, x3d, K1, Km, d̂,
+    saturated as 1.0/0.0; see :mod:`hydroarm.control._fused_kernel`), without re-validating.
+
+    For the controllers' own kernels only: they have checked that U is finite (else they report
+    a status the controller raises on), so the validation of the public constructors, which
+    costs more than the whole compiled law, is skipped. The arrays are read-only views of one
+    private copy of ``rec``.
+    """
+    r = rec.copy()
+    r.setflags(write=False)
+    sat = r[7] != 0.0
+    sat.setflags(write=False)
+    put = object.__setattr__
+    d = object.__new__(Diagnostics)
+    put(d, "s1", r[1])
+    put(d, "s2", r[2])
+    put(d, "x3d", r[3])
+    put(d, "K1", r[4])
+    put(d, "Km", r[5])
+    put(d, "d_hat", r[6])
+    put(d, "saturated", sat)
+    c = object.__new__(Command)
+    put(c, "u", r[0])
+    put(c, "diagnostics", d)
+    return c
+
+
 class Controller(abc.ABC):
     """One control law behind the interface the simulator and the rig loop share.
 

@@ -76,6 +76,27 @@ _VARIANTS = ("corrected", "printed")
 
 
 
+@njit(cache=True, inline="always")
+def _mm3(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """A B of 3×3 matrices, unrolled (numba's ``@`` calls BLAS, whose overhead is most of the cost
+    at this size)."""
+    out = np.empty((3, 3))
+    for i in range(3):
+        a0, a1, a2 = A[i, 0], A[i, 1], A[i, 2]
+        for j in range(3):
+            out[i, j] = a0 * B[0, j] + a1 * B[1, j] + a2 * B[2, j]
+    return out
+
+
+@njit(cache=True, inline="always")
+def _mv3(A: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """A x of a 3×3 matrix and a 3-vector, unrolled."""
+    out = np.empty(3)
+    for i in range(3):
+        out[i] = A[i, 0] * x[0] + A[i, 1] * x[1] + A[i, 2] * x[2]
+    return out
+
+
 @njit(cache=True)
 def _inv3(A: np.ndarray) -> np.ndarray:
     a, b, c = A[0, 0], A[0, 1], A[0, 2]
@@ -113,14 +134,14 @@ def _expm3(A: np.ndarray) -> np.ndarray:
     # (6, 6) Padé coefficients c_k = (12 − k)! 6! / (12! k! (6 − k)!)
     c0, c1, c2, c3, c4, c5, c6 = 1.0, 1.0 / 2.0, 5.0 / 44.0, 1.0 / 66.0, 1.0 / 792.0, 1.0 / 15840.0, 1.0 / 665280.0
     eye = np.eye(3)
-    B2 = B @ B
-    B4 = B2 @ B2
-    B6 = B4 @ B2
+    B2 = _mm3(B, B)
+    B4 = _mm3(B2, B2)
+    B6 = _mm3(B4, B2)
     even = c0 * eye + c2 * B2 + c4 * B4 + c6 * B6
-    odd = B @ (c1 * eye + c3 * B2 + c5 * B4)
-    E = _inv3(even - odd) @ (even + odd)
+    odd = _mm3(B, c1 * eye + c3 * B2 + c5 * B4)
+    E = _mm3(_inv3(even - odd), even + odd)
     for _ in range(squarings):
-        E = E @ E
+        E = _mm3(E, E)
     return E
 
 
@@ -156,11 +177,11 @@ def _step_corrected(M0: np.ndarray, M1: np.ndarray, n0: np.ndarray, n1: np.ndarr
         M = M1
         n = n1
     L = _gain(M, alpha)
-    d_raw = M @ ((qd1 - qd0) / dt) + n - tau
+    d_raw = _mv3(M, (qd1 - qd0) / dt) + n - tau
     if exact:
-        new = d_raw + _expm3(-dt * L) @ (d_hat - d_raw)
+        new = d_raw + _mv3(_expm3(-dt * L), d_hat - d_raw)
     else:
-        new = _inv3(np.eye(3) + dt * L) @ (d_hat + dt * (L @ d_raw))
+        new = _mv3(_inv3(np.eye(3) + dt * L), d_hat + dt * _mv3(L, d_raw))
     for i in range(3):
         d_hat[i] = new[i]
 
@@ -176,9 +197,9 @@ def _step_printed(M: np.ndarray, n: np.ndarray, tau: np.ndarray, qdd: np.ndarray
     p[2] = p[1] + alpha * qdd[2]
     w = n - tau - p
     if exact:
-        new = w + _expm3(-dt * L) @ (z - w)
+        new = w + _mv3(_expm3(-dt * L), z - w)
     else:
-        new = _inv3(np.eye(3) + dt * L) @ (z + dt * (L @ w))
+        new = _mv3(_inv3(np.eye(3) + dt * L), z + dt * _mv3(L, w))
     for i in range(3):
         z[i] = new[i]
         d_hat[i] = new[i] + p[i]
@@ -256,6 +277,15 @@ class DisturbanceObserver:
         self._qd_prev = qd
         self._M_prev = np.array(self.arm_model.mass_matrix(q), np.float64)
         self._n_prev = np.array(self._nle(q, qd), np.float64)
+
+    def set_state(self, d_hat, qd_prev, M_prev, n_prev) -> None:
+        """Take over the state a compiled controller advanced (corrected variant): the estimate
+        d̂ [N·m], and q̇ [rad/s], M and C q̇ + G [N·m] of the last sample. Copies are kept."""
+        self._d_hat = np.array(d_hat, np.float64)
+        self._z = self._d_hat.copy()
+        self._qd_prev = np.array(qd_prev, np.float64)
+        self._M_prev = np.array(M_prev, np.float64)
+        self._n_prev = np.array(n_prev, np.float64)
 
     def update(self, q, qd, tau, qdd=None, *, M=None, n=None) -> np.ndarray:
         """Advance one period to the sample (q, q̇, τ) and return d̂ [N·m], shape (3,).

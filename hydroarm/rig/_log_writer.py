@@ -13,6 +13,11 @@ Rewriting the whole ``result.npz`` each chunk costs O(run length); past 20 chunk
 rewritten every ``elapsed / 20`` instead (a 10-minute run: every 30 s). The raw map itself is
 flushed every chunk regardless, and :func:`hydroarm.rig.logger.recover_log` rebuilds
 ``result.npz`` from it.
+
+The writer runs at the lowest CPU priority it can get (Linux ``SCHED_IDLE``, else ``nice 19``):
+a snapshot of a long run takes tens of milliseconds of CPU, and at normal priority it competes
+with the loop (and, on the virtual rig, with the plant process) on a 2-core machine; at idle
+priority it runs only on time the loop leaves free, and the log is still current within a chunk.
 """
 
 from __future__ import annotations
@@ -87,7 +92,22 @@ def write_snapshot(directory: Path, status: str, message: str, layout: dict | No
     return n
 
 
+def lower_priority() -> str:
+    """Make this process the last to get a CPU: SCHED_IDLE where the OS has it, else nice 19."""
+    try:
+        os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
+        return "SCHED_IDLE"
+    except (AttributeError, OSError):
+        pass
+    try:
+        os.nice(19 - os.nice(0))
+        return "nice 19"
+    except (AttributeError, OSError):
+        return "normal"
+
+
 def main(argv: list[str]) -> int:
+    lower_priority()
     directory = Path(argv[0])
     layout = read_layout(directory)
     chunk_s = float(layout["chunk_s"])

@@ -11,15 +11,20 @@ Two paths, tested against each other (tests/sim/test_integration.py):
 
 Both evaluate the actuators with :mod:`hydroarm.actuators.kernel`. State layout
 ``x = [q(3), q̇(3), p(6), x_spool(0 or 6)]``.
+
+Per logged sample, :func:`sample_terms` gives the joint torque, the actuator forces and the true
+load torque of Eq. 2 in one call, and :func:`state_within` the simulator's divergence check.
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba import njit
 
-from hydroarm.actuators.kernel import actuator_torques, pressure_rates, spool_rates
-from hydroarm.sim._rigid import forward_dynamics_ws
+from hydroarm.actuators.kernel import I_A1, I_A2, NA, actuator_positions, actuator_torques, pressure_rates, spool_rates
+from hydroarm.sim._rigid import forward_dynamics_ws, rnea
 
 
 @njit(cache=True)
@@ -127,3 +132,43 @@ def rk4_steps(x, u, dt, n, prm, fric, spool, body):
         derivative(xt, u, prm, fric, spool, body, k4, qs, vs, tau, dh, qdd, ws)
         for j in range(m):
             x[j] += h6 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
+
+
+@njit(cache=True)
+def sample_terms(x, prm, fric, spool, body, nominal, out):
+    """out (3, 3) ← rows: τ (actuator torque minus friction and end stops) [N·m], x3 = A1 P1 −
+    A2 P2 [N·m or N], and the true load torque of Eq. 2, d = M̂ q̈ + Ĉ q̇ + Ĝ − J_a x3 [N·m]
+    (q̈ from the plant ``body`` under τ; M̂, Ĉ, Ĝ from the ``nominal`` body, RNEA)."""
+    qs = np.empty(3)
+    vs = np.empty(3)
+    tau = np.empty(3)
+    dh = np.empty(x.size - 6)
+    evaluate(x, np.zeros(3), prm, fric, spool, qs, vs, tau, dh)
+    qdd = np.empty(3)
+    forward_dynamics_ws(body, qs, vs, tau, qdd, np.zeros(66))
+    y = np.empty(3)
+    ja = np.empty(3)
+    actuator_positions(qs, prm, y, ja)
+    tau_nom = np.empty(3)
+    rnea(nominal, qs, vs, qdd, True, tau_nom)
+    for i in range(3):
+        b = i * NA
+        x3 = prm[b + I_A1] * x[6 + 2 * i] - prm[b + I_A2] * x[7 + 2 * i]
+        out[0, i] = tau[i]
+        out[1, i] = x3
+        out[2, i] = tau_nom[i] - ja[i] * x3
+
+
+@njit(cache=True)
+def state_within(x, v_bound, p_bound):
+    """True if every entry of x is finite, |q̇| <= v_bound and |p| <= p_bound."""
+    for j in range(x.size):
+        if not math.isfinite(x[j]):
+            return False
+    for j in range(3, 6):
+        if abs(x[j]) > v_bound:
+            return False
+    for j in range(6, 12):
+        if abs(x[j]) > p_bound:
+            return False
+    return True

@@ -22,6 +22,8 @@ import numpy as np
 
 from hydroarm import __version__
 from hydroarm.errors import HydroarmError, ScenarioError, SimulationDiverged
+from hydroarm.sim import _rigid
+from hydroarm.sim._rk4 import sample_terms, state_within
 from hydroarm.sim.plant import Plant
 from hydroarm.sim.reference import evaluate_reference
 from hydroarm.sim.result import SERIES, Result
@@ -121,6 +123,8 @@ def simulate(scenario, progress: bool = True, viz=False, controller=None, contro
     x = plant.initial_state(sc.initial.q, sc.initial.qd)
     arm = plant.arm
     nominal = getattr(ctrl, "model_arm", None)
+    nominal_body = _compiled_body(nominal) if plant.body is not None else None
+    terms = np.empty((3, 3))
 
     log = {k: np.zeros((N,) if c == 0 else (N, c)) for k, (c, _, _) in SERIES.items()}
     log["t"][:] = t
@@ -147,9 +151,10 @@ def simulate(scenario, progress: bool = True, viz=False, controller=None, contro
             u = np.asarray(cmd.u, float)
             if not np.isfinite(u).all():
                 raise SimulationDiverged(f"t = {tk:.4f} [s]: controller returned a non-finite command u = {u}")
-            _log_sample(log, k, x, u, q_m, cmd.diagnostics, plant, nominal, arm.payload_kg)
+            _log_sample(log, k, x, u, q_m, cmd.diagnostics, plant, nominal, arm.payload_kg, nominal_body, terms)
             plant.step(x, u, dt, sub)
-            _check(x, tk + sc.dt_control)
+            if not state_within(x, VELOCITY_BOUND, PRESSURE_BOUND):
+                _check(x, tk + sc.dt_control)
             if view is not None:
                 view.update(tk, x[0:3], q_d[k], arm.payload_kg, force=(k == N - 1))
             if bar is not None:
@@ -187,7 +192,20 @@ def _start_view(viz, arm, realtime):
     return view
 
 
+def _compiled_body(nominal):
+    """The nominal arm as a compiled body (hydroarm.sim._rigid) for the load torque, or None
+    where it is not a 3-joint serial Pinocchio chain (then the log uses Pinocchio)."""
+    model = getattr(nominal, "model", None)
+    if model is None or not callable(getattr(nominal, "inverse_dynamics", None)):
+        return None
+    try:
+        return _rigid.pack_model(model)
+    except (ValueError, AttributeError, TypeError):
+        return None
+
+
 def _check(x, t):
+    """Raise SimulationDiverged naming what is wrong with x (called when state_within fails)."""
     if not np.isfinite(x).all():
         bad = ["q1", "q2", "q3", "qd1", "qd2", "qd3", "P1_1", "P2_1", "P1_2", "P2_2", "P1_3", "P2_3"]
         names = bad + [f"xs{i}" for i in range(len(x) - 12)]
@@ -204,23 +222,30 @@ def _check(x, t):
         raise SimulationDiverged(f"t = {t:.4f} [s]: chamber pressure {j} = {p[j]:.4g} [Pa] is past the bound")
 
 
-def _log_sample(log, k, x, u, q_m, diag, plant, nominal, payload):
+def _log_sample(log, k, x, u, q_m, diag, plant, nominal, payload, nominal_body=None, terms=None):
     log["q"][k] = x[0:3]
     log["qd"][k] = x[3:6]
     log["q_meas"][k] = q_m
     log["p"][k] = x[6:12]
     log["u"][k] = u
-    tau = plant.torques(x)
-    log["tau"][k] = tau
-    x3 = plant.actuator_forces(x)
-    log["x3"][k] = x3
     log["payload_kg"][k] = payload
-    if nominal is not None:
-        # true load torque d of Eq. 2: what the nominal model needs beyond the hydraulic torque
-        # J_a (A1 P1 − A2 P2); friction and end stops are part of d, as F_s, ΔF_d are in Eq. 2
-        qdd = plant.arm.forward_dynamics(x[0:3], x[3:6], tau)
-        _, ja = plant.actuators.actuator_positions(x[0:3])
-        log["tau_load"][k] = nominal.inverse_dynamics(x[0:3], x[3:6], qdd) - ja * x3
+    if nominal_body is not None and plant.body is not None:
+        # one compiled call: τ, x3 and the true load torque d of Eq. 2 (as the branch below)
+        sample_terms(x, plant.prm, plant.fric, plant.spool, plant.body, nominal_body, terms)
+        log["tau"][k] = terms[0]
+        log["x3"][k] = terms[1]
+        log["tau_load"][k] = terms[2]
+    else:
+        tau = plant.torques(x)
+        log["tau"][k] = tau
+        x3 = plant.actuator_forces(x)
+        log["x3"][k] = x3
+        if nominal is not None:
+            # true load torque d of Eq. 2: what the nominal model needs beyond the hydraulic torque
+            # J_a (A1 P1 − A2 P2); friction and end stops are part of d, as F_s, ΔF_d are in Eq. 2
+            qdd = plant.arm.forward_dynamics(x[0:3], x[3:6], tau)
+            _, ja = plant.actuators.actuator_positions(x[0:3])
+            log["tau_load"][k] = nominal.inverse_dynamics(x[0:3], x[3:6], qdd) - ja * x3
     if diag is not None:
         for name in ("x3d", "d_hat", "K1", "Km", "s1", "s2", "saturated"):
             val = getattr(diag, name, None)

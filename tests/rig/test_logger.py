@@ -74,3 +74,16 @@ def test_refuses_to_overwrite_a_run(tmp_path):
     RunLog(tmp_path / "run", COLS, 10, writer=False).close("completed", "")
     with pytest.raises(RigError, match="already holds a run"):
         RunLog(tmp_path / "run", COLS, 10, writer=False)
+
+
+@pytest.mark.skipif(not hasattr(os, "SCHED_IDLE"), reason="Linux scheduler classes")
+def test_the_writer_process_runs_at_idle_priority(tmp_path):
+    """The writer's snapshots never compete with the loop for a CPU (SCHED_IDLE, else nice 19)."""
+    log = RunLog(tmp_path / "run", COLS, 100, chunk_s=0.2)
+    try:
+        pid = log._writer.pid
+        policy = os.sched_getscheduler(pid)
+        assert policy == os.SCHED_IDLE or os.getpriority(os.PRIO_PROCESS, pid) == 19
+        assert os.sched_getscheduler(0) != os.SCHED_IDLE  # the loop process keeps its own
+    finally:
+        log.close("completed", "")

@@ -1,0 +1,177 @@
+"""Compiled whole-sample updates of BSMC, FBSMC and AFBSMC (private; Eq. 17–29, 35, Sec. 3.3).
+
+One numba call per sample runs everything a controller computes after the rigid-body model
+(M, C, G from Pinocchio): FLS 1 on (e, ė), the disturbance observer (corrected variant, see
+:mod:`hydroarm.control.observer`), FLS 2 on d̂, Eq. 35, and the BSMC law of
+:func:`hydroarm.control._bsmc_kernel.bsmc_step`, and writes the sample's record. Composing the
+same compiled pieces the Python classes use (``evaluate_bank``, ``model_terms``,
+``joint_torques``, ``_step_corrected``, ``bsmc_step``) in one call removes the interpreter work
+between them (about three quarters of an AFBSMC update otherwise); the tests compare each
+controller against an independent composition of FLS 1, FLS 2, the observer and the law.
+
+All mutable arrays live in one ``work`` array (each block a row range; one argument instead of
+four, as numba's dispatch costs about as much per argument as the whole FLS 2): ``W_STATE`` the
+BSMC state and ``W_OUT`` its outputs (:mod:`hydroarm.control._bsmc_kernel`), ``W_REC`` the
+record, ``W_OBS`` the observer. ``cfg``: ``C_ETA_RATIO`` η/K1, ``C_FF`` the d̂ feed-forward
+factor, ``C_ALPHA`` the observer gain α [kg·m²/s], ``C_EXACT`` 1.0 for the exact discretisation.
+
+``rec`` rows (each shape (3,)): ``R_U`` U [V], ``R_S1`` s1, ``R_S2`` s2, ``R_X3D`` x3d,
+``R_K1`` K1 to log, ``R_KM`` Km, ``R_DHAT`` d̂, ``R_SAT`` 1.0 where saturated.
+
+``obs`` rows: ``B_DHAT`` d̂, ``B_QD`` q̇ of the previous sample, ``B_N`` C q̇ + G of the previous
+sample, ``B_TAU`` the joint torque J_a x3 of the previous sample, ``B_M``…``B_M + 2`` M of the
+previous sample, ``B_FLAG`` (entry 0) 1.0 once the observer has started.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from hydroarm.control._bsmc_kernel import (
+    BAD_INPUT,
+    O_S1,
+    O_S2,
+    O_SAT,
+    O_U,
+    O_X3D,
+    OK,
+    S_DT,
+    bsmc_step,
+    finite,
+    joint_torques,
+    model_terms,
+)
+from hydroarm.control._fuzzy_kernel import evaluate_bank
+from hydroarm.control.observer import _step_corrected
+
+R_U, R_S1, R_S2, R_X3D, R_K1, R_KM, R_DHAT, R_SAT = range(8)
+N_REC = 8
+B_DHAT, B_QD, B_N, B_TAU, B_M, B_FLAG = 0, 1, 2, 3, 4, 7
+N_OBS = 8
+BAD_OBSERVER = 3
+W_STATE, W_OUT, W_REC, W_OBS = 0, 4, 12, 20
+N_WORK = 28
+C_ETA_RATIO, C_FF, C_ALPHA, C_EXACT = range(4)
+N_CFG = 4
+
+
+_H = 10  # header of the int pack: nj, n1, n2, n_out, then the float offsets of the six tables
+
+
+def pack_fls(tri1, uni1, tri2, uni2, trio, unio, rules, pair1, pair2) -> tuple[np.ndarray, np.ndarray]:
+    """(floats, ints) of a fuzzy bank: the tables of ``evaluate_bank`` flattened one after the
+    other, and an int64 header (joints, labels of input 1, input 2, output, table offsets)
+    followed by the rule table and the two 0-based input pairings."""
+    tables = [np.ascontiguousarray(a, dtype=np.float64) for a in (tri1, uni1, tri2, uni2, trio, unio)]
+    offsets = np.cumsum([0] + [a.size for a in tables])[:-1]
+    nj, n1, n2, no = tri1.shape[0], tri1.shape[1], tri2.shape[1], trio.shape[1]
+    rules = np.ascontiguousarray(rules, dtype=np.int64)
+    if rules.shape != (n1, n2) or len(pair1) != nj or len(pair2) != nj:
+        raise ValueError(f"inconsistent fuzzy bank: rules {rules.shape}, labels ({n1}, {n2}), {nj} joints")
+    ints = np.concatenate([np.array([nj, n1, n2, no], np.int64), offsets.astype(np.int64), rules.ravel(),
+                           np.asarray(pair1, np.int64), np.asarray(pair2, np.int64)])
+    return np.concatenate([a.ravel() for a in tables]), ints
+
+
+@njit(cache=True)
+def fls_eval(x1, x2, f, h):
+    """``evaluate_bank`` of a packed bank (:func:`pack_fls`) at the paired inputs."""
+    nj, n1, n2, no = h[0], h[1], h[2], h[3]
+    tri1 = f[h[4]:h[4] + nj * n1 * 3].reshape((nj, n1, 3))
+    uni1 = f[h[5]:h[5] + 2 * nj].reshape((nj, 2))
+    tri2 = f[h[6]:h[6] + nj * n2 * 3].reshape((nj, n2, 3))
+    uni2 = f[h[7]:h[7] + 2 * nj].reshape((nj, 2))
+    trio = f[h[8]:h[8] + nj * no * 3].reshape((nj, no, 3))
+    unio = f[h[9]:h[9] + 2 * nj].reshape((nj, 2))
+    rules = h[_H:_H + n1 * n2].reshape((n1, n2))
+    p1 = h[_H + n1 * n2:_H + n1 * n2 + nj]
+    p2 = h[_H + n1 * n2 + nj:_H + n1 * n2 + 2 * nj]
+    return evaluate_bank(x1[p1], x2[p2], tri1, uni1, tri2, uni2, trio, unio, rules)
+
+
+@njit(cache=True)
+def _finite_inputs(q, qd, p, q_d, qd_d, qdd_d):
+    return finite(q) and finite(qd) and finite(p) and finite(q_d) and finite(qd_d) and finite(qdd_d)
+
+
+@njit(cache=True)
+def _record(out, K1, Km, d_hat, rec):
+    for i in range(3):
+        rec[R_U, i] = out[O_U, i]
+        rec[R_S1, i] = out[O_S1, i]
+        rec[R_S2, i] = out[O_S2, i]
+        rec[R_X3D, i] = out[O_X3D, i]
+        rec[R_K1, i] = K1[i]
+        rec[R_KM, i] = Km[i]
+        rec[R_DHAT, i] = d_hat[i]
+        rec[R_SAT, i] = out[O_SAT, i]
+
+
+@njit(cache=True)
+def bsmc_record_step(q, qd, p, q_d, qd_d, qdd_d, M, C, G, K1, eta, gains, scal, prm, work):
+    """BSMC with fixed gains: :func:`bsmc_step`, then the record (Km = d̂ = 0)."""
+    state, out, rec = work[W_STATE:W_OUT], work[W_OUT:W_REC], work[W_REC:W_OBS]
+    z = np.zeros(3)
+    status = bsmc_step(q, qd, p, q_d, qd_d, qdd_d, M, C, G, K1, eta, z, gains, scal, prm, state, out)
+    if status == OK:
+        _record(out, K1, z, z, rec)
+    return status
+
+
+@njit(cache=True)
+def fbsmc_step(q, qd, p, q_d, qd_d, qdd_d, M, C, G, fa, ha, cfg, gains, scal, prm, work):
+    """FBSMC: K1 = FLS1(e, ė) (Table 1, packed in ``fa, ha``), η = eta_ratio·K1, then BSMC
+    (Eq. 17–29)."""
+    if not _finite_inputs(q, qd, p, q_d, qd_d, qdd_d):
+        return BAD_INPUT
+    state, out, rec = work[W_STATE:W_OUT], work[W_OUT:W_REC], work[W_REC:W_OBS]
+    K1 = fls_eval(q - q_d, qd - qd_d, fa, ha)
+    z = np.zeros(3)
+    status = bsmc_step(q, qd, p, q_d, qd_d, qdd_d, M, C, G, K1, cfg[C_ETA_RATIO] * K1, z, gains, scal, prm, state, out)
+    if status == OK:
+        _record(out, K1, z, z, rec)
+    return status
+
+
+@njit(cache=True)
+def afbsmc_step(q, qd, p, q_d, qd_d, qdd_d, M, C, G,
+                fa, ha, fb, hb, cfg, gains, scal, prm, work):
+    """AFBSMC: FLS 1, the observer fed the mean joint torque of the period, FLS 2 on d̂
+    , K1* = K1 + Km (Eq. 35), η = eta_ratio·K1*, d_ff = ff·d̂,
+    then BSMC. ``fa, ha``: FLS 1 packed (:func:`pack_fls`), ``fb, hb``: FLS 2. The observer's state in ``obs`` changes only when the whole sample succeeds."""
+    if not _finite_inputs(q, qd, p, q_d, qd_d, qdd_d):
+        return BAD_INPUT
+    state, out, rec, obs = work[W_STATE:W_OUT], work[W_OUT:W_REC], work[W_REC:W_OBS], work[W_OBS:N_WORK]
+    K1 = fls_eval(q - q_d, qd - qd_d, fa, ha)
+    Ms = np.empty((3, 3))
+    n = np.empty(3)
+    model_terms(M, C, G, qd, Ms, n)
+    tau = np.empty(3)
+    joint_torques(q, p, prm, tau)
+    d_hat = np.zeros(3)
+    started = obs[B_FLAG, 0] != 0.0
+    if started:
+        for i in range(3):
+            d_hat[i] = obs[B_DHAT, i]
+        tau_mean = 0.5 * (obs[B_TAU] + tau)
+        _step_corrected(obs[B_M:B_M + 3].copy(), Ms, obs[B_N].copy(), n, tau_mean, obs[B_QD].copy(), qd, d_hat,
+                        cfg[C_ALPHA], scal[S_DT], cfg[C_EXACT] != 0.0)
+        if not finite(d_hat):
+            return BAD_OBSERVER
+    Km = fls_eval(d_hat, d_hat, fb, hb)
+    K1s = K1 + Km  # Eq. 35
+    status = bsmc_step(q, qd, p, q_d, qd_d, qdd_d, M, C, G, K1s, cfg[C_ETA_RATIO] * K1s, cfg[C_FF] * d_hat, gains,
+                       scal, prm, state, out)
+    if status != OK:
+        return status
+    for i in range(3):
+        obs[B_DHAT, i] = d_hat[i]
+        obs[B_QD, i] = qd[i]
+        obs[B_N, i] = n[i]
+        obs[B_TAU, i] = tau[i]
+        for j in range(3):
+            obs[B_M + i, j] = Ms[i, j]
+    obs[B_FLAG, 0] = 1.0
+    _record(out, K1, Km, d_hat, rec)
+    return OK
