@@ -4,7 +4,11 @@ Top-level names: :func:`load_arm` (the arm's URDF on Pinocchio) and :class:`Arm`
 :func:`load_scenario`, :func:`simulate`, :func:`load_result` (the simulator, imported on first use).
 """
 
-from hydroarm.arm import Arm, load_arm
+from hydroarm import _jit_cache
+
+_jit_cache.configure()  # before any kernel module is imported (see hydroarm/_jit_cache.py)
+
+from hydroarm.arm import Arm, load_arm  # noqa: E402
 
 __all__ = ["Arm", "__version__", "load_arm", "load_result", "load_scenario", "simulate"]
 __version__ = "0.1.0"

@@ -5,7 +5,8 @@ Newton–Euler algorithm (RNEA) in body frames with Pinocchio's conventions (mot
 angular), joint i placed by ``model.jointPlacements[i]`` then rotated about its axis by q_i,
 gravity entering as the base acceleration −g), written with numba so the whole RK4 step runs in
 one compiled call instead of 4 × (Python → ``pin.aba``). Forward dynamics solves
-M q̈ = τ − (C q̇ + G) with M from three RNEA passes on unit accelerations and C q̇ + G from one.
+M q̈ = τ − (C q̇ + G) with C q̇ + G from one RNEA and M column by column from the RNEA's
+acceleration terms alone (q̇ = 0, no gravity, unit q̈, the rotations reused).
 It is tested against ``pin.aba``, ``pin.crba`` and ``pin.rnea`` at random states and payloads
 (tests/sim/test_rigid.py). :func:`pack_model` reads a Pinocchio model into the flat array.
 
@@ -172,8 +173,67 @@ def workspace() -> np.ndarray:
 
 
 @njit(cache=True)
+def _mass_column(body, j, Rs, col, f):
+    """col ← column j of M(q): the RNEA of q̇ = 0, no gravity, q̈ = e_j, on the rotations Rs
+    of a previous :func:`_rnea` at the same q. Bodies before j do not move, and nothing
+    depends on velocity, so only the acceleration and inertia-force terms are left."""
+    dw0 = dw1 = dw2 = 0.0
+    dl0 = dl1 = dl2 = 0.0
+    for i in range(3):
+        if i < j:
+            for k in range(6):
+                f[i, k] = 0.0
+            continue
+        b = i * NB
+        ax0, ax1, ax2 = body[b + 12], body[b + 13], body[b + 14]
+        if i > j:
+            R = Rs[i]
+            p0, p1, p2 = body[b + 9], body[b + 10], body[b + 11]
+            y0, y1, y2 = _cross(dw0, dw1, dw2, p0, p1, p2)
+            e0, e1, e2 = dl0 + y0, dl1 + y1, dl2 + y2
+            ndw0 = R[0, 0] * dw0 + R[1, 0] * dw1 + R[2, 0] * dw2
+            ndw1 = R[0, 1] * dw0 + R[1, 1] * dw1 + R[2, 1] * dw2
+            ndw2 = R[0, 2] * dw0 + R[1, 2] * dw1 + R[2, 2] * dw2
+            dl0 = R[0, 0] * e0 + R[1, 0] * e1 + R[2, 0] * e2
+            dl1 = R[0, 1] * e0 + R[1, 1] * e1 + R[2, 1] * e2
+            dl2 = R[0, 2] * e0 + R[1, 2] * e1 + R[2, 2] * e2
+            dw0, dw1, dw2 = ndw0, ndw1, ndw2
+        else:  # i == j: the unit acceleration of this joint
+            dw0, dw1, dw2 = ax0, ax1, ax2
+        m = body[b + 15]
+        cx, cy, cz = body[b + 16], body[b + 17], body[b + 18]
+        Ixx, Ixy, Ixz, Iyy, Iyz, Izz = body[b + 19], body[b + 20], body[b + 21], body[b + 22], body[b + 23], body[b + 24]
+        k0, k1, k2 = _cross(cx, cy, cz, dw0, dw1, dw2)
+        fa0, fa1, fa2 = m * (dl0 - k0), m * (dl1 - k1), m * (dl2 - k2)
+        k0, k1, k2 = _cross(cx, cy, cz, fa0, fa1, fa2)
+        f[i, 0], f[i, 1], f[i, 2] = fa0, fa1, fa2
+        f[i, 3] = Ixx * dw0 + Ixy * dw1 + Ixz * dw2 + k0
+        f[i, 4] = Ixy * dw0 + Iyy * dw1 + Iyz * dw2 + k1
+        f[i, 5] = Ixz * dw0 + Iyz * dw1 + Izz * dw2 + k2
+    for i in range(2, -1, -1):
+        b = i * NB
+        col[i] = body[b + 12] * f[i, 3] + body[b + 13] * f[i, 4] + body[b + 14] * f[i, 5]
+        if i > 0:
+            R = Rs[i]
+            p0, p1, p2 = body[b + 9], body[b + 10], body[b + 11]
+            r0 = R[0, 0] * f[i, 0] + R[0, 1] * f[i, 1] + R[0, 2] * f[i, 2]
+            r1 = R[1, 0] * f[i, 0] + R[1, 1] * f[i, 1] + R[1, 2] * f[i, 2]
+            r2 = R[2, 0] * f[i, 0] + R[2, 1] * f[i, 1] + R[2, 2] * f[i, 2]
+            n0 = R[0, 0] * f[i, 3] + R[0, 1] * f[i, 4] + R[0, 2] * f[i, 5]
+            n1 = R[1, 0] * f[i, 3] + R[1, 1] * f[i, 4] + R[1, 2] * f[i, 5]
+            n2 = R[2, 0] * f[i, 3] + R[2, 1] * f[i, 4] + R[2, 2] * f[i, 5]
+            k0, k1, k2 = _cross(p0, p1, p2, r0, r1, r2)
+            f[i - 1, 0] += r0
+            f[i - 1, 1] += r1
+            f[i - 1, 2] += r2
+            f[i - 1, 3] += n0 + k0
+            f[i - 1, 4] += n1 + k1
+            f[i - 1, 5] += n2 + k2
+
+
+@njit(cache=True)
 def forward_dynamics(body, q, v, tau, qdd):
-    """qdd (3,) ← M⁻¹ (τ − C q̇ − G): RNEA for C q̇ + G, three unit-acceleration RNEAs for M."""
+    """qdd (3,) ← M⁻¹ (τ − C q̇ − G): RNEA for C q̇ + G, :func:`_mass_column` for M."""
     forward_dynamics_ws(body, q, v, tau, qdd, np.zeros(27 + 18 + 9 + 12))
 
 
@@ -188,11 +248,9 @@ def forward_dynamics_ws(body, q, v, tau, qdd, ws):
     e = ws[60:63]
     zero = ws[63:66]
     zero[:] = 0.0
-    _rnea(body, q, v, zero, True, nle, Rs, f)
+    _rnea(body, q, v, zero, True, nle, Rs, f)  # also leaves the rotations of q in Rs
     for j in range(3):
-        e[:] = 0.0
-        e[j] = 1.0
-        _rnea(body, q, zero, e, False, col, Rs, f)
+        _mass_column(body, j, Rs, col, f)
         for r in range(3):
             M[r, j] = col[r]
     b0, b1, b2 = tau[0] - nle[0], tau[1] - nle[1], tau[2] - nle[2]

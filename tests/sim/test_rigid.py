@@ -35,6 +35,24 @@ def test_rnea_and_forward_dynamics_equal_pinocchio(name):
         assert np.allclose(qdd_c, ref, rtol=1e-10, atol=1e-9 * max(1.0, np.abs(ref).max()))
 
 
+@pytest.mark.parametrize("name", sorted(ARMS))
+def test_mass_columns_equal_pinocchio_crba(name):
+    """M column by column from the RNEA's acceleration terms (rotations of the full pass reused)."""
+    arm = ARMS[name]()
+    body = _rigid.pack_model(arm.model)
+    rng = np.random.default_rng(12)
+    Rs, f, col, nle = np.empty((3, 3, 3)), np.empty((3, 6)), np.empty(3), np.empty(3)
+    for _ in range(200):
+        q, v = rng.uniform(-3, 3, 3), rng.normal(0, 2, 3)
+        _rigid._rnea(body, q, v, np.zeros(3), True, nle, Rs, f)
+        M = np.empty((3, 3))
+        for j in range(3):
+            _rigid._mass_column(body, j, Rs, col, f)
+            M[:, j] = col
+        ref = arm.mass_matrix(q)
+        assert np.allclose(M, ref, rtol=1e-12, atol=1e-12 * np.abs(ref).max())
+
+
 def test_payload_changes_are_picked_up_by_the_plant():
     from hydroarm.actuators import ArmActuators
     from hydroarm.sim.plant import Plant
