@@ -20,8 +20,6 @@ test: $(STAMP)
 
 demo: $(STAMP)
 	$(VENV)/bin/hydroarm compare paper-sim-sine --out $(OUT)/paper-sim-sine
-	@echo
-	@echo 'figures: $(OUT)/paper-sim-sine/figures/   metrics table: $(OUT)/paper-sim-sine/metrics.md'
 
 bench: $(STAMP)
 	$(PY) benchmarks/run.py $(if $(ONLY),--only $(ONLY))
