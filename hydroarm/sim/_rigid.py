@@ -60,6 +60,27 @@ def _cross(a0, a1, a2, b0, b1, b2):
     return a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
 
 
+@njit(cache=True, inline="always")
+def _force_to_parent(body, i, Rs, f):
+    """f[i − 1] += body i's spatial force f[i] expressed in its parent's frame (backward pass)."""
+    b = i * NB
+    R = Rs[i]
+    p0, p1, p2 = body[b + 9], body[b + 10], body[b + 11]
+    r0 = R[0, 0] * f[i, 0] + R[0, 1] * f[i, 1] + R[0, 2] * f[i, 2]
+    r1 = R[1, 0] * f[i, 0] + R[1, 1] * f[i, 1] + R[1, 2] * f[i, 2]
+    r2 = R[2, 0] * f[i, 0] + R[2, 1] * f[i, 1] + R[2, 2] * f[i, 2]
+    n0 = R[0, 0] * f[i, 3] + R[0, 1] * f[i, 4] + R[0, 2] * f[i, 5]
+    n1 = R[1, 0] * f[i, 3] + R[1, 1] * f[i, 4] + R[1, 2] * f[i, 5]
+    n2 = R[2, 0] * f[i, 3] + R[2, 1] * f[i, 4] + R[2, 2] * f[i, 5]
+    k0, k1, k2 = _cross(p0, p1, p2, r0, r1, r2)
+    f[i - 1, 0] += r0
+    f[i - 1, 1] += r1
+    f[i - 1, 2] += r2
+    f[i - 1, 3] += n0 + k0
+    f[i - 1, 4] += n1 + k1
+    f[i - 1, 5] += n2 + k2
+
+
 @njit(cache=True)
 def rnea(body, q, v, a, gravity, tau):
     """tau (3,) ← M(q) a + C(q, v) v + [G(q) if gravity] (Pinocchio's RNEA, in body frames)."""
@@ -150,21 +171,7 @@ def _rnea(body, q, v, a, gravity, tau, Rs, f):
         b = i * NB
         tau[i] = body[b + 12] * f[i, 3] + body[b + 13] * f[i, 4] + body[b + 14] * f[i, 5]
         if i > 0:
-            R = Rs[i]
-            p0, p1, p2 = body[b + 9], body[b + 10], body[b + 11]
-            r0 = R[0, 0] * f[i, 0] + R[0, 1] * f[i, 1] + R[0, 2] * f[i, 2]
-            r1 = R[1, 0] * f[i, 0] + R[1, 1] * f[i, 1] + R[1, 2] * f[i, 2]
-            r2 = R[2, 0] * f[i, 0] + R[2, 1] * f[i, 1] + R[2, 2] * f[i, 2]
-            n0 = R[0, 0] * f[i, 3] + R[0, 1] * f[i, 4] + R[0, 2] * f[i, 5]
-            n1 = R[1, 0] * f[i, 3] + R[1, 1] * f[i, 4] + R[1, 2] * f[i, 5]
-            n2 = R[2, 0] * f[i, 3] + R[2, 1] * f[i, 4] + R[2, 2] * f[i, 5]
-            k0, k1, k2 = _cross(p0, p1, p2, r0, r1, r2)
-            f[i - 1, 0] += r0
-            f[i - 1, 1] += r1
-            f[i - 1, 2] += r2
-            f[i - 1, 3] += n0 + k0
-            f[i - 1, 4] += n1 + k1
-            f[i - 1, 5] += n2 + k2
+            _force_to_parent(body, i, Rs, f)
 
 
 def workspace() -> np.ndarray:
@@ -214,21 +221,7 @@ def _mass_column(body, j, Rs, col, f):
         b = i * NB
         col[i] = body[b + 12] * f[i, 3] + body[b + 13] * f[i, 4] + body[b + 14] * f[i, 5]
         if i > 0:
-            R = Rs[i]
-            p0, p1, p2 = body[b + 9], body[b + 10], body[b + 11]
-            r0 = R[0, 0] * f[i, 0] + R[0, 1] * f[i, 1] + R[0, 2] * f[i, 2]
-            r1 = R[1, 0] * f[i, 0] + R[1, 1] * f[i, 1] + R[1, 2] * f[i, 2]
-            r2 = R[2, 0] * f[i, 0] + R[2, 1] * f[i, 1] + R[2, 2] * f[i, 2]
-            n0 = R[0, 0] * f[i, 3] + R[0, 1] * f[i, 4] + R[0, 2] * f[i, 5]
-            n1 = R[1, 0] * f[i, 3] + R[1, 1] * f[i, 4] + R[1, 2] * f[i, 5]
-            n2 = R[2, 0] * f[i, 3] + R[2, 1] * f[i, 4] + R[2, 2] * f[i, 5]
-            k0, k1, k2 = _cross(p0, p1, p2, r0, r1, r2)
-            f[i - 1, 0] += r0
-            f[i - 1, 1] += r1
-            f[i - 1, 2] += r2
-            f[i - 1, 3] += n0 + k0
-            f[i - 1, 4] += n1 + k1
-            f[i - 1, 5] += n2 + k2
+            _force_to_parent(body, i, Rs, f)
 
 
 @njit(cache=True)
