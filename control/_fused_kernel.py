@@ -4,7 +4,7 @@ One numba call per sample runs everything a controller computes after the rigid-
 (M, C, G from Pinocchio): FLS 1 on (e, ė), the disturbance observer (corrected variant, see
 :mod:`hydroarm.control.observer`), FLS 2 on d̂, Eq. 35, and the BSMC law of
 :func:`hydroarm.control._bsmc_kernel.bsmc_step`, and writes the sample's record. Composing the
-same compiled pieces the Python classes use (``evaluate_bank``, ``model_terms``,
+same compiled pieces the Python classes use (``evaluate_bank`` through ``fls_eval``, ``model_terms``,
 ``joint_torques``, ``_step_corrected``, ``bsmc_step``) in one call removes the interpreter work
 between them (about three quarters of an AFBSMC update otherwise); the tests compare each
 controller against an independent composition of FLS 1, FLS 2, the observer and the law.
@@ -42,11 +42,13 @@ from hydroarm.control._bsmc_kernel import (
     joint_torques,
     model_terms,
 )
-from hydroarm.control._fuzzy_kernel import evaluate_bank
+from hydroarm.control._fuzzy_kernel import fls_eval
+from hydroarm.control.interface import RECORD_ROWS
 from hydroarm.control.observer import _step_corrected
 
-R_U, R_S1, R_S2, R_X3D, R_K1, R_KM, R_DHAT, R_SAT = range(8)
-N_REC = 8
+R_U, R_S1, R_S2, R_X3D, R_K1, R_KM, R_DHAT, R_SAT = (RECORD_ROWS.index(name) for name in (
+    "u", "s1", "s2", "x3d", "K1", "Km", "d_hat", "saturated"))
+N_REC = len(RECORD_ROWS)
 B_DHAT, B_QD, B_N, B_TAU, B_M, B_FLAG = 0, 1, 2, 3, 4, 7
 N_OBS = 8
 BAD_OBSERVER = 3
@@ -54,40 +56,6 @@ W_STATE, W_OUT, W_REC, W_OBS = 0, 4, 12, 20
 N_WORK = 28
 C_ETA_RATIO, C_FF, C_ALPHA, C_EXACT = range(4)
 N_CFG = 4
-
-
-_H = 10  # header of the int pack: nj, n1, n2, n_out, then the float offsets of the six tables
-
-
-def pack_fls(tri1, uni1, tri2, uni2, trio, unio, rules, pair1, pair2) -> tuple[np.ndarray, np.ndarray]:
-    """(floats, ints) of a fuzzy bank: the tables of ``evaluate_bank`` flattened one after the
-    other, and an int64 header (joints, labels of input 1, input 2, output, table offsets)
-    followed by the rule table and the two 0-based input pairings."""
-    tables = [np.ascontiguousarray(a, dtype=np.float64) for a in (tri1, uni1, tri2, uni2, trio, unio)]
-    offsets = np.cumsum([0] + [a.size for a in tables])[:-1]
-    nj, n1, n2, no = tri1.shape[0], tri1.shape[1], tri2.shape[1], trio.shape[1]
-    rules = np.ascontiguousarray(rules, dtype=np.int64)
-    if rules.shape != (n1, n2) or len(pair1) != nj or len(pair2) != nj:
-        raise ValueError(f"inconsistent fuzzy bank: rules {rules.shape}, labels ({n1}, {n2}), {nj} joints")
-    ints = np.concatenate([np.array([nj, n1, n2, no], np.int64), offsets.astype(np.int64), rules.ravel(),
-                           np.asarray(pair1, np.int64), np.asarray(pair2, np.int64)])
-    return np.concatenate([a.ravel() for a in tables]), ints
-
-
-@njit(cache=True)
-def fls_eval(x1, x2, f, h):
-    """``evaluate_bank`` of a packed bank (:func:`pack_fls`) at the paired inputs."""
-    nj, n1, n2, no = h[0], h[1], h[2], h[3]
-    tri1 = f[h[4]:h[4] + nj * n1 * 3].reshape((nj, n1, 3))
-    uni1 = f[h[5]:h[5] + 2 * nj].reshape((nj, 2))
-    tri2 = f[h[6]:h[6] + nj * n2 * 3].reshape((nj, n2, 3))
-    uni2 = f[h[7]:h[7] + 2 * nj].reshape((nj, 2))
-    trio = f[h[8]:h[8] + nj * no * 3].reshape((nj, no, 3))
-    unio = f[h[9]:h[9] + 2 * nj].reshape((nj, 2))
-    rules = h[_H:_H + n1 * n2].reshape((n1, n2))
-    p1 = h[_H + n1 * n2:_H + n1 * n2 + nj]
-    p2 = h[_H + n1 * n2 + nj:_H + n1 * n2 + 2 * nj]
-    return evaluate_bank(x1[p1], x2[p2], tri1, uni1, tri2, uni2, trio, unio, rules)
 
 
 @njit(cache=True)
@@ -155,7 +123,7 @@ def afbsmc_step(q, qd, p, q_d, qd_d, qdd_d, M, C, G,
         for i in range(3):
             d_hat[i] = obs[B_DHAT, i]
         tau_mean = 0.5 * (obs[B_TAU] + tau)
-        _step_corrected(obs[B_M:B_M + 3].copy(), Ms, obs[B_N].copy(), n, tau_mean, obs[B_QD].copy(), qd, d_hat,
+        _step_corrected(obs[B_M:B_M + 3], Ms, obs[B_N], n, tau_mean, obs[B_QD], qd, d_hat,
                         cfg[C_ALPHA], scal[S_DT], cfg[C_EXACT] != 0.0)
         if not finite(d_hat):
             return BAD_OBSERVER

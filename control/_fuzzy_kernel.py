@@ -222,3 +222,37 @@ def strengths_bank(x1: float, x2: float, tri1: np.ndarray, uni1: np.ndarray, tri
                    uni2: np.ndarray, rules: np.ndarray, n_out: int) -> np.ndarray:
     """Output-set strengths of one system (row 0 of the arrays), for inspection and tests."""
     return _strengths(x1, x2, tri1[0], uni1[0, 0], uni1[0, 1], tri2[0], uni2[0, 0], uni2[0, 1], rules, n_out)
+
+
+_H = 10  # header of the int pack: nj, n1, n2, n_out, then the float offsets of the six tables
+
+
+def pack_fls(tri1, uni1, tri2, uni2, trio, unio, rules, pair1, pair2) -> tuple[np.ndarray, np.ndarray]:
+    """(floats, ints) of a fuzzy bank: the tables of ``evaluate_bank`` flattened one after the
+    other, and an int64 header (joints, labels of input 1, input 2, output, table offsets)
+    followed by the rule table and the two 0-based input pairings."""
+    tables = [np.ascontiguousarray(a, dtype=np.float64) for a in (tri1, uni1, tri2, uni2, trio, unio)]
+    offsets = np.cumsum([0] + [a.size for a in tables])[:-1]
+    nj, n1, n2, no = tri1.shape[0], tri1.shape[1], tri2.shape[1], trio.shape[1]
+    rules = np.ascontiguousarray(rules, dtype=np.int64)
+    if rules.shape != (n1, n2) or len(pair1) != nj or len(pair2) != nj:
+        raise ValueError(f"inconsistent fuzzy bank: rules {rules.shape}, labels ({n1}, {n2}), {nj} joints")
+    ints = np.concatenate([np.array([nj, n1, n2, no], np.int64), offsets.astype(np.int64), rules.ravel(),
+                           np.asarray(pair1, np.int64), np.asarray(pair2, np.int64)])
+    return np.concatenate([a.ravel() for a in tables]), ints
+
+
+@njit(cache=True)
+def fls_eval(x1, x2, f, h):
+    """evaluate_bank of a packed bank (:func:`pack_fls`) at the paired inputs."""
+    nj, n1, n2, no = h[0], h[1], h[2], h[3]
+    tri1 = f[h[4]:h[4] + nj * n1 * 3].reshape((nj, n1, 3))
+    uni1 = f[h[5]:h[5] + 2 * nj].reshape((nj, 2))
+    tri2 = f[h[6]:h[6] + nj * n2 * 3].reshape((nj, n2, 3))
+    uni2 = f[h[7]:h[7] + 2 * nj].reshape((nj, 2))
+    trio = f[h[8]:h[8] + nj * no * 3].reshape((nj, no, 3))
+    unio = f[h[9]:h[9] + 2 * nj].reshape((nj, 2))
+    rules = h[_H:_H + n1 * n2].reshape((n1, n2))
+    p1 = h[_H + n1 * n2:_H + n1 * n2 + nj]
+    p2 = h[_H + n1 * n2 + nj:_H + n1 * n2 + 2 * nj]
+    return evaluate_bank(x1[p1], x2[p2], tri1, uni1, tri2, uni2, trio, unio, rules)

@@ -231,12 +231,10 @@ class JointFuzzySystems:
     @property
     def kernel_pack(self) -> tuple[np.ndarray, np.ndarray]:
         """The bank as two flat arrays (float64 tables, int64 header + rules + pairings) for the
-        compiled controllers (:func:`hydroarm.control._fused_kernel.fls_eval`): one call with two
+        compiled controllers (:func:`hydroarm.control._fuzzy_kernel.fls_eval`): one call with two
         arrays instead of nine. Private to the controllers; do not modify."""
         if self._pack is None:
-            from hydroarm.control._fused_kernel import pack_fls
-
-            self._pack = pack_fls(self._tri1, self._uni1, self._tri2, self._uni2, self._trio, self._unio,
+            self._pack = _k.pack_fls(self._tri1, self._uni1, self._tri2, self._uni2, self._trio, self._unio,
                                   self.rule_index, self._i1, self._i2)
         return self._pack
 

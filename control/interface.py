@@ -207,9 +207,14 @@ class Command:
             raise ParameterError(f"Command.diagnostics must be a Diagnostics, got {type(d).__name__}")
 
 
+#: Rows of a compiled controller's record (shape (8, 3)): U [V], then the Diagnostics fields, with
+#: ``saturated`` as 1.0/0.0 (written by :mod:`hydroarm.control._fused_kernel`).
+RECORD_ROWS: tuple[str, ...] = ("u", *DIAGNOSTIC_FIELDS)
+
+
 def command_from_record(rec: np.ndarray) -> Command:
-    """A :class:`Command` from a compiled controller's record (rows U, s1, s2, x3d, K1, Km, d̂,
-    saturated as 1.0/0.0; see :mod:`hydroarm.control._fused_kernel`), without re-validating.
+    """A :class:`Command` from a compiled controller's record (rows :data:`RECORD_ROWS`),
+    without re-validating.
 
     For the controllers' own kernels only: they have checked that U is finite (else they report
     a status the controller raises on), so the validation of the public constructors, which
@@ -218,16 +223,12 @@ def command_from_record(rec: np.ndarray) -> Command:
     """
     r = rec.copy()
     r.setflags(write=False)
-    sat = r[7] != 0.0
-    sat.setflags(write=False)
     put = object.__setattr__
     d = object.__new__(Diagnostics)
-    put(d, "s1", r[1])
-    put(d, "s2", r[2])
-    put(d, "x3d", r[3])
-    put(d, "K1", r[4])
-    put(d, "Km", r[5])
-    put(d, "d_hat", r[6])
+    for i, name in enumerate(_DIAG_FLOATS, start=1):
+        put(d, name, r[i])
+    sat = r[len(RECORD_ROWS) - 1] != 0.0
+    sat.setflags(write=False)
     put(d, "saturated", sat)
     c = object.__new__(Command)
     put(c, "u", r[0])

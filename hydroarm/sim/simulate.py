@@ -229,7 +229,7 @@ def _log_sample(log, k, x, u, q_m, diag, plant, nominal, payload, nominal_body=N
     log["p"][k] = x[6:12]
     log["u"][k] = u
     log["payload_kg"][k] = payload
-    if nominal_body is not None and plant.body is not None:
+    if nominal_body is not None:  # (only made for a compiled plant)
         # one compiled call: τ, x3 and the true load torque d of Eq. 2 (as the branch below)
         sample_terms(x, plant.prm, plant.fric, plant.spool, plant.body, nominal_body, terms)
         log["tau"][k] = terms[0]

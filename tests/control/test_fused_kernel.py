@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from hydroarm.control import DisturbanceObserver, load_fls1, load_fls2
-from hydroarm.control._fused_kernel import fls_eval, pack_fls
+from hydroarm.control._fuzzy_kernel import fls_eval, pack_fls
 from hydroarm.control.afbsmc import AFBSMC
 from hydroarm.control.fbsmc import FBSMC
 from hydroarm.control.fuzzy import JointFuzzySystems
