@@ -29,7 +29,6 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
-
 from hydroarm.actuators import _validate as v
 from hydroarm.actuators import kernel
 from hydroarm.actuators.cylinder import Cylinder
@@ -39,6 +38,7 @@ from hydroarm.actuators.relief_valve import ReliefValve
 from hydroarm.actuators.rotary import RotaryActuator
 from hydroarm.actuators.servo_valve import ServoValve
 from hydroarm.actuators.supply import Supply
+
 from hydroarm.errors import ParameterError
 
 #: Joint 3 limits the hinge covers [rad] (docs/parameters.md): 10° … 160°.

@@ -21,7 +21,6 @@ from __future__ import annotations
 from abc import ABC, abstractmethod
 
 import numpy as np
-
 from hydroarm.actuators.chamber import Chamber
 from hydroarm.actuators.fluid import Fluid
 from hydroarm.actuators.friction import Friction

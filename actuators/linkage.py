@@ -25,7 +25,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-
 from hydroarm.actuators import _validate as v
 
 

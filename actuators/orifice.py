@@ -21,7 +21,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-
 from hydroarm.actuators import _validate as v
 
 #: g'(0): slope of the normalised laminar polynomial at zero pressure drop.

@@ -27,7 +27,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-
 from hydroarm.actuators import _validate as v
 from hydroarm.actuators.orifice import Orifice
 from hydroarm.actuators.supply import Supply

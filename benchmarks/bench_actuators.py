@@ -13,9 +13,8 @@ from __future__ import annotations
 import time
 
 import numpy as np
-from numba import njit
-
 from hydroarm.actuators import ArmActuators, kernel
+from numba import njit
 
 _BATCH = 1000
 _REPEATS = 51

@@ -26,9 +26,7 @@ from __future__ import annotations
 import time
 
 import numpy as np
-
 from hydroarm.actuators import ArmActuators
-from hydroarm.arm import load_arm
 from hydroarm.control import (
     Command,
     Diagnostics,
@@ -37,6 +35,8 @@ from hydroarm.control import (
     Reference,
     load_fls1,
 )
+
+from hydroarm.arm import load_arm
 
 _N = 20_000
 

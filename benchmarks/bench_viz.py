@@ -27,8 +27,9 @@ def _timed_run(sc, view):
 
 
 def run() -> dict:
-    from hydroarm.sim import build_plant, load_scenario
     from hydroarm.viz import LiveView
+
+    from hydroarm.sim import build_plant, load_scenario
 
     sc = load_scenario("paper-sim-sine")
     _timed_run(load_scenario("paper-sim-sine", overrides={"duration": 0.1}), None)  # numba cache, imports

@@ -21,8 +21,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
-
 from hydroarm.actuators.kernel import (
     G_BETA,
     G_PR,
@@ -40,6 +38,7 @@ from hydroarm.actuators.kernel import (
     I_YMIN,
     NA,
 )
+from numba import njit
 
 G_LAMBDA, G_PHI1, G_K2, G_GAMMA, G_ETA2, G_PHI2 = range(6)
 N_GAINS = 6

@@ -26,8 +26,6 @@ previous sample, ``B_FLAG`` (entry 0) 1.0 once the observer has started.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
-
 from hydroarm.control._bsmc_kernel import (
     BAD_INPUT,
     O_S1,
@@ -45,6 +43,7 @@ from hydroarm.control._bsmc_kernel import (
 from hydroarm.control._fuzzy_kernel import fls_eval
 from hydroarm.control.interface import RECORD_ROWS
 from hydroarm.control.observer import _step_corrected
+from numba import njit
 
 R_U, R_S1, R_S2, R_X3D, R_K1, R_KM, R_DHAT, R_SAT = (RECORD_ROWS.index(name) for name in (
     "u", "s1", "s2", "x3d", "K1", "Km", "d_hat", "saturated"))

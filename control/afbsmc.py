@@ -36,8 +36,6 @@ IEEE Trans. Ind. Electron. 47(4), 932–938 (2000).
 
 from __future__ import annotations
 
-import numpy as np
-
 from hydroarm.control import _fused_kernel as _f
 from hydroarm.control.fbsmc import FBSMC, _check_fls
 from hydroarm.control.fuzzy import JointFuzzySystems, load_fls2

@@ -76,11 +76,11 @@ import math
 
 import numpy as np
 import pinocchio as pin
-
 from hydroarm.control import _bsmc_kernel as _k
 from hydroarm.control import _fused_kernel as _f
 from hydroarm.control.gains import Gains
 from hydroarm.control.interface import Command, Controller, Measurement, Reference, command_from_record
+
 from hydroarm.errors import MeasurementError, ParameterError, SimulationDiverged
 
 __all__ = ["BSMC"]

@@ -14,12 +14,11 @@ Truong et al., Appl. Sci. 9(16) 3290 (2019), Sec. 3.2, Table 1.
 
 from __future__ import annotations
 
-import numpy as np
-
 from hydroarm.control import _fused_kernel as _f
 from hydroarm.control.bsmc import BSMC
 from hydroarm.control.fuzzy import JointFuzzySystems, load_fls1
 from hydroarm.control.gains import Gains
+
 from hydroarm.errors import ParameterError
 
 __all__ = ["FBSMC"]

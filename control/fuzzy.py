@@ -31,14 +31,14 @@ experiment in linguistic synthesis with a fuzzy logic controller", Int. J. Man-M
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
 import numpy as np
-
+import tomllib
 from hydroarm.control import _fuzzy_kernel as _k
+
 from hydroarm.errors import MeasurementError, ParameterError
 
 __all__ = [

@@ -18,10 +18,10 @@ from __future__ import annotations
 import math
 
 import numpy as np
-
 from hydroarm.actuators.kernel import actuator_positions
 from hydroarm.control.gains import Gains
 from hydroarm.control.interface import Command, Controller, Diagnostics, Measurement, Reference
+
 from hydroarm.errors import MeasurementError, ParameterError
 
 __all__ = ["JointPID"]

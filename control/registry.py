@@ -13,7 +13,8 @@ simulator (:mod:`hydroarm.sim.simulate`) and the rig loop call it with a scenari
 
 from __future__ import annotations
 
-from typing import Any, Mapping
+from collections.abc import Mapping
+from typing import Any
 
 from hydroarm.control.afbsmc import AFBSMC
 from hydroarm.control.bsmc import BSMC
@@ -22,6 +23,7 @@ from hydroarm.control.gains import GAIN_PRESETS as _GAIN_PRESETS
 from hydroarm.control.gains import Gains
 from hydroarm.control.interface import Controller
 from hydroarm.control.pid import JointPID
+
 from hydroarm.errors import ScenarioError
 
 __all__ = ["CONTROLLERS", "PRESETS", "make_controller"]

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hydroarm.urdf import path as urdf_path
 
 from hydroarm.arm import load_arm
-from hydroarm.urdf import path as urdf_path
 
 
 @pytest.fixture

@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 import pytest
+from hydroarm.urdf import path
 
 from hydroarm.arm import example_robot_urdf, load_arm
 from hydroarm.errors import ParameterError, ReachabilityError, UrdfError
-from hydroarm.urdf import path
 
 from .conftest import random_states
 

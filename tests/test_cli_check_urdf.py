@@ -6,9 +6,9 @@ import subprocess
 import sys
 
 import pytest
+from hydroarm.urdf import VARIANTS, path
 
 from hydroarm.cli import main
-from hydroarm.urdf import VARIANTS, path
 
 LINK = '<link name="{n}"><inertial><origin xyz="0 0 0.2"/><mass value="{m}"/><inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial></link>'
 JOINT = ('<joint name="{n}" type="{t}"><parent link="{p}"/><child link="{c}"/><origin xyz="0 0 0.3"/>'

@@ -8,9 +8,9 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 import pytest
+from hydroarm.control import CONTROLLERS
 
 from hydroarm.cli import main
-from hydroarm.control import CONTROLLERS
 from hydroarm.sim import load_scenario, simulate
 from hydroarm.sim.scenario import builtin_scenarios
 

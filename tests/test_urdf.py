@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import yourdfpy
+from hydroarm.urdf import VARIANTS, generate, path
 
 from hydroarm.arm import load_arm
-from hydroarm.urdf import VARIANTS, generate, path
 
 
 def test_shipped_files_are_what_the_generator_writes(tmp_path):

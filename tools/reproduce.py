@@ -81,9 +81,10 @@ def main(argv=None) -> int:
     ap.add_argument("--duration", type=float, default=None, help="shorten every run [s] (for a quick look)")
     ap.add_argument("--jobs", type=int, default=2)
     args = ap.parse_args(argv)
+    from hydroarm.viz.figures import write_figures
+
     from hydroarm.sim import load_result, load_scenario
     from hydroarm.sim.metrics import metrics_table
-    from hydroarm.viz.figures import write_figures
 
     cases = [c for c in args.cases.split(",") if c]
     runs = ROOT / "out" / "reproduction"

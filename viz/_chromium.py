@@ -14,8 +14,8 @@ from __future__ import annotations
 import asyncio
 import base64
 import io
-import os
 import json
+import os
 import shutil
 import subprocess
 import tempfile

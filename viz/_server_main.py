@@ -82,10 +82,11 @@ def _make_bridge(port: int):
         # ---- live drawing -------------------------------------------------------------------
         def start_live(self, config: dict) -> bytes:
             try:
-                from hydroarm.arm import load_arm
+                import meshcat
                 from hydroarm.viz.live import _Painter
                 from hydroarm.viz.scene import ArmScene
-                import meshcat
+
+                from hydroarm.arm import load_arm
 
                 arm = load_arm(config["urdf"], lock=config["lock"], ee_frame=config["ee_frame"])
                 vis = meshcat.Visualizer(window=_LocalWindow(self))
@@ -97,7 +98,7 @@ def _make_bridge(port: int):
                 self.state_stream.on_recv(self.on_state)
                 return b"ok " + sock.getsockopt(zmq.LAST_ENDPOINT)
             except Exception as exc:
-                return f"error: {type(exc).__name__}: {exc}".encode("utf-8")
+                return f"error: {type(exc).__name__}: {exc}".encode()
 
         def on_state(self, frames) -> None:
             self.pending.extend(frames)

@@ -28,10 +28,10 @@ import webbrowser
 from collections import deque
 
 import numpy as np
-
-from hydroarm.errors import ParameterError
 from hydroarm.viz.scene import ArmScene
 from hydroarm.viz.server import FLUSH, LIVE, MeshcatServer, ViewerError
+
+from hydroarm.errors import ParameterError
 
 __all__ = ["LiveView"]
 

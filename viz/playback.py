@@ -20,10 +20,10 @@ from pathlib import Path
 from typing import Protocol, runtime_checkable
 
 import numpy as np
-
-from hydroarm.errors import ParameterError
 from hydroarm.viz.scene import ArmScene
 from hydroarm.viz.server import MeshcatServer
+
+from hydroarm.errors import ParameterError
 
 __all__ = ["Playback", "Trajectory", "TrajectoryLike", "build_animation", "export_html", "play"]
 

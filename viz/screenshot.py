@@ -15,7 +15,6 @@ import threading
 from pathlib import Path
 
 import numpy as np
-
 from hydroarm.viz._chromium import Chromium, save_png
 
 __all__ = ["DEFAULT_PNG", "arm_region", "background", "drive", "sine_pose", "take_live_view"]
@@ -87,8 +86,9 @@ def background(browser: Chromium) -> np.ndarray:
 
 def take_live_view(path: str | Path = DEFAULT_PNG, width: int = 960, height: int = 640, run_s: float = 2.5) -> Path:
     """Run the synthetic motion in a live view for ``run_s`` [s] and save a screenshot."""
-    from hydroarm.arm import load_arm
     from hydroarm.viz.live import LiveView
+
+    from hydroarm.arm import load_arm
 
     view = LiveView(load_arm(), realtime=True)
     stop = threading.Event()

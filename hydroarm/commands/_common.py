@@ -18,7 +18,7 @@ def add_scenario_options(p, controller: bool = True) -> None:
 
 
 def overrides_from(args) -> dict:
-    from hydroarm.sim.schema import parse_value
+    from hydroarm.schema import parse_value
 
     out = {}
     for item in args.sets:

@@ -6,8 +6,8 @@ import argparse
 
 import numpy as np
 
-from hydroarm.arm import Arm, load_arm
 from hydroarm.analytic import PaperModel
+from hydroarm.arm import Arm, load_arm
 from hydroarm.errors import UrdfError
 
 

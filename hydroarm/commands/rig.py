@@ -70,7 +70,7 @@ def add_parser(sub) -> None:
 
 def _overrides(items: list[str]) -> dict:
     from hydroarm.errors import ScenarioError
-    from hydroarm.sim.schema import parse_value
+    from hydroarm.schema import parse_value
 
     out = {}
     for item in items:

@@ -2,7 +2,7 @@
 
 ``load_rig_config(name_or_path, overrides=None)`` reads a shipped config
 (``hydroarm/rig/configs/<name>.toml``: ``bench``, ``virtual``, ``sim``) or a TOML file, applies
-dotted-key overrides and validates every field with :func:`hydroarm.sim.schema.build`: errors
+dotted-key overrides and validates every field with :func:`hydroarm.schema.build`: errors
 name the dotted path and the bad value (``nidaq.valves[1].scale: must be != 0``).
 
 ``kind`` picks the rig: ``"nidaq"`` (:class:`~hydroarm.rig.nidaq.NidaqRig`, the paper's PCIe-6363
@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 
 from hydroarm.errors import ParameterError, ScenarioError
-from hydroarm.sim.schema import apply_overrides, build, field
+from hydroarm.schema import apply_overrides, build, field
 
 try:
     import tomllib

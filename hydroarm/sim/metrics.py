@@ -106,9 +106,9 @@ def metrics_table(metrics: dict[str, dict]) -> str:
     segs = next(iter(metrics.values()))["segments"]
     if len(segs) > 1:
         head = " | ".join(f"{s['t_start_s']:g}–{s['t_end_s']:.3g} s, {s['payload_kg']:g} kg" for s in segs)
-        lines += ["", f"Overall RMSE [deg] per payload segment, and peak error [deg] / recovery time [s] after "
-                      f"each change (rec.: time for the error's 50 ms moving RMS to halve from its peak; nan: "
-                      f"not within the segment, the load keeps the error up):", "", f"| controller | {head} |", "|---|" + "---|" * len(segs)]
+        lines += ["", "Overall RMSE [deg] per payload segment, and peak error [deg] / recovery time [s] after "
+                      "each change (rec.: time for the error's 50 ms moving RMS to halve from its peak; nan: "
+                      "not within the segment, the load keeps the error up):", "", f"| controller | {head} |", "|---|" + "---|" * len(segs)]
         for name, m in metrics.items():
             cells = []
             for s in m["segments"]:

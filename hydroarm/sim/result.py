@@ -71,7 +71,7 @@ class Result:
     @property
     def scenario(self):
         """The :class:`~hydroarm.sim.scenario.Scenario` this result came from."""
-        from hydroarm.sim.schema import build
+        from hydroarm.schema import build
         from hydroarm.sim.scenario import Scenario
 
         try:

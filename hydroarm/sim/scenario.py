@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from hydroarm.errors import ScenarioError
-from hydroarm.sim.schema import apply_overrides, build, field, to_dict
+from hydroarm.schema import apply_overrides, build, field, to_dict
 
 try:
     import tomllib

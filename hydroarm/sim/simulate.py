@@ -13,7 +13,6 @@ up to then is kept (``result.status == "diverged"``) and attached to the excepti
 
 from __future__ import annotations
 
-import math
 import sys
 import time
 from pathlib import Path
@@ -21,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from hydroarm import __version__
-from hydroarm.errors import HydroarmError, ScenarioError, SimulationDiverged
+from hydroarm.errors import ScenarioError, SimulationDiverged
 from hydroarm.sim import _rigid
 from hydroarm.sim._rk4 import sample_terms, state_within
 from hydroarm.sim.plant import Plant

@@ -7,8 +7,8 @@ import math
 
 import numpy as np
 import pytest
-
 from hydroarm.actuators import ArmActuators
+
 from hydroarm.errors import ParameterError
 from tests.actuators.actuator_helpers import BETA, PR, PS, rk4_step
 

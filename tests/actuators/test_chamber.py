@@ -5,8 +5,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-
 from hydroarm.actuators import Chamber, Fluid, ReliefValve
+
 from tests.actuators.actuator_helpers import BETA, PR, PS, rk4_step
 
 

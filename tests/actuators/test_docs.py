@@ -7,7 +7,6 @@ import re
 from pathlib import Path
 
 import pytest
-
 from hydroarm.actuators import ArmActuators
 
 ROOT = Path(__file__).resolve().parents[2]

@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import numpy as np
+from hydroarm.actuators import ArmActuators, kernel
 from numba import njit
 
-from hydroarm.actuators import ArmActuators, kernel
 from tests.actuators.actuator_helpers import PR, PS
 
 

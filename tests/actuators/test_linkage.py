@@ -6,7 +6,6 @@ import math
 
 import numpy as np
 import pytest
-
 from hydroarm.actuators import HingeLinkage
 
 Q3_MIN, Q3_MAX = math.radians(10.0), math.radians(160.0)

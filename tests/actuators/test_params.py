@@ -5,7 +5,6 @@ from __future__ import annotations
 import math
 
 import pytest
-
 from hydroarm.actuators import (
     ArmActuators,
     Chamber,
@@ -19,6 +18,7 @@ from hydroarm.actuators import (
     ServoValve,
     Supply,
 )
+
 from hydroarm.errors import HydroarmError, ParameterError
 
 ROT = dict(lower_limit=-1.0, upper_limit=1.0)

@@ -6,10 +6,10 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from hydroarm.actuators import ArmActuators
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hydroarm.actuators import ArmActuators
 from tests.actuators.actuator_helpers import PR, PS, rk4_amplification, rk4_step
 
 ACTS = ArmActuators.paper()

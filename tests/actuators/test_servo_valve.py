@@ -6,9 +6,9 @@ import math
 
 import numpy as np
 import pytest
-from tests.actuators.actuator_helpers import PR, PS, rk4_step
-
 from hydroarm.actuators import ArmActuators, ServoValve, Supply, flow_gain_as_printed
+
+from tests.actuators.actuator_helpers import PR, PS, rk4_step
 
 SUPPLY = Supply()
 

@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import pytest
-
 from hydroarm.actuators import ArmActuators
+
 from hydroarm.arm import load_arm
 
 

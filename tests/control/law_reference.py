@@ -11,7 +11,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-
 from hydroarm.control.gains import Gains
 from hydroarm.control.interface import Measurement, Reference
 

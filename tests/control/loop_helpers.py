@@ -17,7 +17,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-
 from hydroarm.control.interface import Measurement, Reference
 
 Q0 = np.array([0.1, 0.6, 0.8])  # [rad] Sec. 4 initial state

@@ -7,14 +7,13 @@ import math
 
 import numpy as np
 import pytest
-
-from hydroarm.actuators import ArmActuators
-from hydroarm.arm import load_arm
 from hydroarm.control import DisturbanceObserver, load_fls1, load_fls2
 from hydroarm.control.afbsmc import AFBSMC
 from hydroarm.control.fbsmc import FBSMC
 from hydroarm.control.gains import Gains
 from hydroarm.control.interface import Measurement, Reference
+
+from hydroarm.arm import load_arm
 from hydroarm.errors import MeasurementError, ParameterError
 
 from . import loop_helpers as loops

@@ -8,12 +8,11 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
-
-from hydroarm.actuators import ArmActuators
-from hydroarm.arm import load_arm
 from hydroarm.control.bsmc import BSMC
 from hydroarm.control.gains import Gains
 from hydroarm.control.interface import Measurement, Reference
+
+from hydroarm.arm import load_arm
 from hydroarm.errors import MeasurementError, ParameterError
 
 from .law_reference import DT, random_case, reference_law

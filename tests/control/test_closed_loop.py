@@ -11,11 +11,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from hydroarm.actuators import ArmActuators
-from hydroarm.arm import load_arm
 from hydroarm.control.interface import Reference
 from hydroarm.control.registry import make_controller
+
+from hydroarm.arm import load_arm
 from hydroarm.sim.plant import Plant
 
 from . import loop_helpers as loops

@@ -6,7 +6,6 @@ import re
 from pathlib import Path
 
 import pytest
-
 from hydroarm.control.gains import GAIN_KEYS, GAIN_PRESETS
 
 ROOT = Path(__file__).resolve().parents[2]

@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from hydroarm.control import DisturbanceObserver, load_fls1, load_fls2
 from hydroarm.control._fuzzy_kernel import fls_eval, pack_fls
 from hydroarm.control.afbsmc import AFBSMC

@@ -18,16 +18,16 @@ breakpoints, 2 + 5 n + 9 n² for n output sets.
 from __future__ import annotations
 
 import math
-import tomllib
 from pathlib import Path
 
 import numpy as np
 import pytest
+import tomllib
+from hydroarm.control import FuzzySystem, JointFuzzySystems, load_fls1, load_fls2
+from hydroarm.control.fuzzy import FLS1_PATH, FLS2_PATH
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hydroarm.control import FuzzySystem, JointFuzzySystems, load_fls1, load_fls2
-from hydroarm.control.fuzzy import FLS1_PATH, FLS2_PATH
 from hydroarm.errors import MeasurementError, ParameterError
 
 # ---- Tables 1 and 2 transcribed from the paper digest (independently of the TOML files) --------

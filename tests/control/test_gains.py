@@ -7,9 +7,9 @@ import math
 
 import numpy as np
 import pytest
-
 from hydroarm.control import load_fls1
 from hydroarm.control.gains import GAIN_KEYS, GAIN_PRESETS, Gains, inner_loop_spectral_radius
+
 from hydroarm.errors import ParameterError
 
 

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from hydroarm.control import (
     DIAGNOSTIC_FIELDS,
     Command,
@@ -13,6 +12,7 @@ from hydroarm.control import (
     Measurement,
     Reference,
 )
+
 from hydroarm.errors import HydroarmError, MeasurementError, ParameterError, SimulationDiverged
 
 Q = np.array([0.1, 0.6, 0.8])

@@ -10,11 +10,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import scipy.linalg as sla
+from hydroarm.control import DisturbanceObserver
+from hydroarm.control.observer import X, expm3
 
 from hydroarm.analytic import PaperModel
 from hydroarm.arm import load_arm
-from hydroarm.control import DisturbanceObserver
-from hydroarm.control.observer import X, expm3
 from hydroarm.errors import MeasurementError, ParameterError
 
 DT = 1e-3  # [s] control period

@@ -6,12 +6,10 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
-
-from hydroarm.actuators import ArmActuators
-from hydroarm.arm import load_arm
 from hydroarm.control.gains import Gains
 from hydroarm.control.interface import Measurement, Reference
 from hydroarm.control.pid import JointPID
+
 from hydroarm.errors import MeasurementError
 
 DT = 1e-3

@@ -4,11 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from hydroarm.actuators import ArmActuators
-from hydroarm.arm import load_arm
 from hydroarm.control.interface import Controller, Measurement, Reference
 from hydroarm.control.registry import CONTROLLERS, PRESETS, make_controller
+
 from hydroarm.errors import ParameterError, ScenarioError
 
 

@@ -11,7 +11,6 @@ import sys
 import time
 
 import numpy as np
-
 from hydroarm.control import Command, Controller
 
 EXP = "paper-exp-sine-noload"  # Sec. 5 Case 1: the experiment sine, encoders, no velocity sensor

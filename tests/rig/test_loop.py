@@ -11,8 +11,8 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-
 from hydroarm.control import Reference
+
 from hydroarm.errors import ParameterError
 from hydroarm.rig import (
     LiveFeed,

@@ -9,8 +9,8 @@ import sys
 
 import numpy as np
 import pytest
-
 from hydroarm.control import Reference
+
 from hydroarm.errors import RigError
 from hydroarm.rig import NidaqRig, load_rig_config, run_loop
 

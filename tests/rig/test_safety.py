@@ -5,8 +5,8 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-
 from hydroarm.control import Measurement, Reference
+
 from hydroarm.rig import SafetyLimits, SafetyMonitor, Watchdog
 
 

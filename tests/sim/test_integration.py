@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 import pytest
-
 from hydroarm.actuators import ArmActuators
+
 from hydroarm.arm import load_arm
 from hydroarm.sim.plant import Plant, integrate_reference, rk4_rigid
 

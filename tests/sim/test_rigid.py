@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hydroarm.urdf import path
 
 from hydroarm.arm import example_robot_urdf, load_arm
 from hydroarm.sim import _rigid
-from hydroarm.urdf import path
 
 ARMS = {
     "paper+7kg": lambda: load_arm(payload_kg=7.0),
@@ -55,6 +55,7 @@ def test_mass_columns_equal_pinocchio_crba(name):
 
 def test_payload_changes_are_picked_up_by_the_plant():
     from hydroarm.actuators import ArmActuators
+
     from hydroarm.sim.plant import Plant
 
     arm = load_arm(payload_kg=5.0)
@@ -89,6 +90,7 @@ def test_spool_dynamics_plant_compiled_equals_pinocchio_path():
     """With second-order valves (state x = [q, q̇, p, x_v, ẋ_v]) both step paths agree, and the
     spool lags the command: x_v rises toward u at the 80 Hz valve's rate, not at once."""
     from hydroarm.actuators import ArmActuators
+
     from hydroarm.sim.plant import Plant
 
     acts = ArmActuators.paper(spool_dynamics=True)

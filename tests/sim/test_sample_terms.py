@@ -10,8 +10,7 @@ import pytest
 
 from hydroarm.arm import load_arm
 from hydroarm.errors import SimulationDiverged
-from hydroarm.sim import build_plant, load_scenario
-from hydroarm.sim import _rigid
+from hydroarm.sim import _rigid, build_plant, load_scenario
 from hydroarm.sim._rk4 import sample_terms, state_within
 from hydroarm.sim.simulate import PRESSURE_BOUND, VELOCITY_BOUND, _check
 

@@ -6,7 +6,6 @@ import socket
 
 import numpy as np
 import pytest
-
 from hydroarm.viz._chromium import CHROMIUM, chromium_path
 from hydroarm.viz.server import _import_meshcat
 

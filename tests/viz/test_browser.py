@@ -12,7 +12,6 @@ import threading
 
 import numpy as np
 import pinocchio as pin
-
 from hydroarm.viz import LiveView, export_html
 from hydroarm.viz._chromium import Chromium, save_png
 from hydroarm.viz.screenshot import DEFAULT_PNG, arm_region, background, drive

@@ -11,10 +11,10 @@ import numpy as np
 import pinocchio as pin
 import pytest
 import yourdfpy
-
-from hydroarm.errors import ParameterError
 from hydroarm.viz import LiveView, MeshcatServer, payload_side
 from hydroarm.viz import server as server_module
+
+from hydroarm.errors import ParameterError
 
 from .conftest import free_port, sine_q
 

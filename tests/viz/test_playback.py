@@ -8,9 +8,9 @@ import re
 import numpy as np
 import pinocchio as pin
 import pytest
+from hydroarm.viz import Trajectory, TrajectoryLike, decode_static_html, export_html, payload_side, play
 
 from hydroarm.errors import ParameterError
-from hydroarm.viz import Trajectory, TrajectoryLike, decode_static_html, export_html, payload_side, play
 
 from .conftest import free_port
 from .test_live import GHOST, PAYLOAD, ROBOT, geometry_placements

@@ -8,11 +8,10 @@ import time
 import numpy as np
 import pytest
 import umsgpack
-from meshcat.commands import SetTransform
-from meshcat.path import Path as MeshcatPath
-
 from hydroarm.viz import MeshcatServer, ViewerError, decode_static_html
 from hydroarm.viz.server import _pack_set_transform
+from meshcat.commands import SetTransform
+from meshcat.path import Path as MeshcatPath
 
 from .conftest import free_port
 
@@ -95,6 +94,5 @@ def test_decode_static_html_reads_commands_in_order():
 
     cmds = [{"type": "set_property", "path": "/meshcat/x", "property": "visible", "value": k % 2 == 0}
             for k in range(3)]
-    html = "".join('fetch("data:application/octet-binary;base64,{}")'.format(
-        base64.b64encode(umsgpack.packb(c)).decode()) for c in cmds)
+    html = "".join(f'fetch("data:application/octet-binary;base64,{base64.b64encode(umsgpack.packb(c)).decode()}")' for c in cmds)
     assert decode_static_html(html) == cmds
