@@ -1,17 +1,42 @@
-"""Metrics of a run (issue 6): tracking errors overall and per payload segment, effort, chattering.
+"""Metrics of a run: tracking errors overall, in a time window and per payload segment, effort,
+chattering, joint speeds against the URDF's limits, and FLS 2's input clipping.
 
 All errors are e = q − q_d [rad] (reported also in deg for reading). Per joint and overall RMSE
-and max |e| over the whole run and over each payload segment; peak error and recovery time after
-each payload change (time for the 50 ms moving RMS of ‖e‖ to fall to half its peak,
-:func:`recovery_time`); RMS voltage; fraction of time in saturation; chattering index (total
-variation of u per second [V/s]); observer error RMS (d̂ − τ_load).
+and max |e| over the whole run, inside ``metrics.window = [t0, t1]`` (``window``: samples with
+t0 ≤ t_k ≤ t1; ``[t0]`` runs to the end; a t1 past the end is the end) and over each payload
+segment; peak error and recovery time after each payload change (time for the 50 ms moving RMS of
+‖e‖ to fall to half its peak, :func:`recovery_time`); RMS voltage; fraction of time in
+saturation; chattering index (total variation of u per second [V/s]); observer error RMS
+(d̂ − τ_load).
+
+Per joint, over the whole run: the peak speed max|q̇| [rad/s] and the share of samples with
+|q̇| above the plant URDF's velocity limit (``speed_above_limit_fraction``). For a controller with
+FLS 2 (AFBSMC), the share of samples at which each of FLS 2's inputs (observed load torques
+d̂_j, d̂_i, Table 2) was outside its universe and so clipped to its edge
+(``fls2_input_clipped_fraction``). Both need the facts :func:`run_facts` records in the run's
+``meta`` (limits, universes); without them these entries are None.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["compute_metrics"]
+__all__ = ["compute_metrics", "metrics_table", "run_facts"]
+
+
+def run_facts(arm, controller) -> dict:
+    """What the metrics need to know about the machine a run used, for ``Result.meta``: the
+    plant's URDF limits and, for a controller with FLS 2, its input pairing and universes."""
+    facts = {"joint_limits": {"lower_rad": arm.lower_limits.tolist(), "upper_rad": arm.upper_limits.tolist(),
+                              "velocity_rad_s": arm.velocity_limits.tolist()}}
+    fls2 = getattr(controller, "fls2", None)
+    if fls2 is not None and hasattr(fls2, "systems"):
+        facts["fls2_inputs"] = {
+            "input1_joint": list(fls2.input1_joint), "input2_joint": list(fls2.input2_joint),  # 0-based
+            "input1_universe": [list(sy.input1.universe) for sy in fls2.systems],
+            "input2_universe": [list(sy.input2.universe) for sy in fls2.systems],
+        }
+    return facts
 
 
 def _rms(x, axis=0):
@@ -38,7 +63,55 @@ def recovery_time(t, err, window: int, search: int) -> float:
     return float(t[k_peak + below[0] + window - 1] - t[0])
 
 
-def compute_metrics(result) -> dict:
+def _scenario_window(result):
+    """``metrics.window`` of the result's scenario, or () where the scenario cannot be read."""
+    from hydroarm.errors import HydroarmError
+
+    try:
+        return tuple(result.scenario.metrics.window)
+    except (HydroarmError, ValueError, TypeError, AttributeError):
+        return ()
+
+
+def _window_metrics(t, e, window) -> dict:
+    t0 = float(window[0])
+    t1 = float(window[1]) if len(window) > 1 else float("inf")
+    inside = (t >= t0 - 1e-12) & (t <= t1 + 1e-12)
+    ew = e[inside]
+    n = int(inside.sum())
+    m = {
+        "t0_s": t0,
+        "t1_s": min(t1, float(t[-1])) if len(t) else t1,  # the window's end inside the run
+        "samples": n,
+        "rmse_rad": _rms(ew).tolist(),
+        "rmse_overall_rad": float(np.sqrt(np.mean(np.square(ew)))) if n else float("nan"),
+        "max_abs_error_rad": np.abs(ew).max(axis=0).tolist() if n else [float("nan")] * 3,
+    }
+    m["rmse_deg"] = np.degrees(m["rmse_rad"]).tolist()
+    m["max_abs_error_deg"] = np.degrees(m["max_abs_error_rad"]).tolist()
+    return m
+
+
+def _clipped_fraction(d_hat, facts) -> dict | None:
+    """Share of samples, per joint i, at which FLS 2's input1 (d̂ of its partner joint), input2
+    (d̂_i) or either was outside its universe (FLS 2 then acts as at the universe's edge)."""
+    if facts is None or not len(d_hat):
+        return None
+    out, either = {}, np.zeros((len(d_hat), len(facts["input1_joint"])), bool)
+    for key in ("input1", "input2"):
+        x = d_hat[:, np.asarray(facts[f"{key}_joint"], int)]
+        uni = np.asarray(facts[f"{key}_universe"], float)
+        clipped = (x < uni[:, 0]) | (x > uni[:, 1])
+        out[key] = np.mean(clipped, axis=0).tolist()
+        either |= clipped
+    out["either"] = np.mean(either, axis=0).tolist()
+    return out
+
+
+def compute_metrics(result, window=None) -> dict:
+    """The metrics dict of a :class:`~hydroarm.sim.result.Result` (saved as ``metrics.json``).
+
+    ``window`` ([t0] or [t0, t1] [s]) overrides the scenario's ``metrics.window``; ``()``: none."""
     s = result.series
     t, e = s["t"], s["q"] - s["q_d"]
     u = s["u"]
@@ -60,6 +133,17 @@ def compute_metrics(result) -> dict:
     }
     m["rmse_deg"] = np.degrees(m["rmse_rad"]).tolist()
     m["max_abs_error_deg"] = np.degrees(m["max_abs_error_rad"]).tolist()
+    window = _scenario_window(result) if window is None else tuple(window)
+    m["window"] = _window_metrics(t, e, window) if window else None
+    # joint speeds against the URDF's velocity limits
+    meta = getattr(result, "meta", None) or {}
+    speed = np.abs(s["qd"])
+    m["peak_speed_rad_s"] = speed.max(axis=0).tolist() if len(t) else [float("nan")] * 3
+    vlim = (meta.get("joint_limits") or {}).get("velocity_rad_s")
+    m["velocity_limit_rad_s"] = vlim
+    m["speed_above_limit_fraction"] = (np.mean(speed > np.asarray(vlim), axis=0).tolist()
+                                       if vlim is not None and len(t) else None)
+    m["fls2_input_clipped_fraction"] = _clipped_fraction(s["d_hat"], meta.get("fls2_inputs"))
     # payload segments
     pay = s["payload_kg"]
     change = np.nonzero(np.diff(pay) != 0)[0] + 1
@@ -89,20 +173,61 @@ def _fmt_mean(values) -> str:
     return "—" if values is None else f"{np.mean(values):.2f}"
 
 
+def _window_label(w: dict) -> str:
+    return f"{w['t0_s']:g}–{w['t1_s']:.4g} s"
+
+
+def _pct3(values) -> str:
+    return "—" if values is None else ", ".join(f"{100 * v:.1f}" for v in values)
+
+
 def metrics_table(metrics: dict[str, dict]) -> str:
-    """A Markdown table comparing controllers (name → :func:`compute_metrics` output)."""
+    """A Markdown table comparing controllers (name → :func:`compute_metrics` output).
+
+    With a ``metrics.window``, each error cell reads "whole run / window"; a second table gives
+    the joint speeds against the URDF's limits and how often FLS 2's inputs were clipped."""
+    windows = [m["window"] for m in metrics.values() if m.get("window")]
+    win = windows[0] if windows else None
+    tag = f" (run / {_window_label(win)})" if win else ""
     lines = [
-        "| controller | RMSE q1 [deg] | RMSE q2 [deg] | RMSE q3 [deg] | RMSE all [deg] | max abs e [deg] "
-        "| RMS u [V] | saturated [%] | chattering [V/s] | observer RMS [N·m] | status |",
+        f"| controller | RMSE q1 [deg]{tag} | RMSE q2 [deg]{tag} | RMSE q3 [deg]{tag} | RMSE all [deg]{tag} "
+        f"| max abs e [deg]{tag} | RMS u [V] | saturated [%] | chattering [V/s] | observer RMS [N·m] | status |",
         "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
+
+    def pair(whole: float, w: dict | None, key, reduce=None) -> str:
+        cell = f"{whole:.3f}"
+        if win:
+            if w is None:
+                return cell + " / —"
+            v = w[key] if reduce is None else reduce(w[key])
+            cell += f" / {v:.3f}"
+        return cell
+
     for name, m in metrics.items():
-        rm = m["rmse_deg"]
+        rm, w = m["rmse_deg"], m.get("window")
+        cells = [pair(rm[j], w, "rmse_deg", lambda x, j=j: x[j]) for j in range(3)]
+        cells.append(pair(np.degrees(m["rmse_overall_rad"]), w, "rmse_overall_rad", np.degrees))
+        cells.append(pair(max(m["max_abs_error_deg"]), w, "max_abs_error_deg", max))
         lines.append(
-            f"| {name} | {rm[0]:.3f} | {rm[1]:.3f} | {rm[2]:.3f} | {np.degrees(m['rmse_overall_rad']):.3f} "
-            f"| {max(m['max_abs_error_deg']):.3f} | {np.mean(m['rms_voltage_V']):.2f} "
+            f"| {name} | " + " | ".join(cells) + f" | {np.mean(m['rms_voltage_V']):.2f} "
             f"| {100 * np.mean(m['saturation_fraction']):.1f} | {np.mean(m['chattering_V_per_s']):.0f} "
             f"| {_fmt_mean(m['observer_error_rms_Nm'])} | {m['status']} |")
+    if win:
+        lines += ["", f"Error columns: whole run / inside metrics.window = {_window_label(win)} "
+                      f"({win['samples']} samples)."]
+    if any("peak_speed_rad_s" in m for m in metrics.values()):
+        lims = next((m.get("velocity_limit_rad_s") for m in metrics.values() if m.get("velocity_limit_rad_s")), None)
+        lim = f" (URDF limits {', '.join(f'{v:g}' for v in lims)} rad/s)" if lims else ""
+        lines += ["", f"Joint speeds over the whole run{lim}, and the share of samples at which FLS 2's inputs "
+                      f"(observed load torques) were outside their universes:", "",
+                  "| controller | peak speed q1, q2, q3 [rad/s] | above velocity limit q1, q2, q3 [%] "
+                  "| FLS 2 inputs clipped q1, q2, q3 [%] |", "|---|---|---|---|"]
+        for name, m in metrics.items():
+            clip = m.get("fls2_input_clipped_fraction")
+            lines.append(f"| {name} | {', '.join(f'{v:.2f}' for v in m.get('peak_speed_rad_s', []))} "
+                         f"| {_pct3(m.get('speed_above_limit_fraction'))} "
+                         f"| {_pct3(None if clip is None else clip['either'])} |")
     segs = next(iter(metrics.values()))["segments"]
     if len(segs) > 1:
         head = " | ".join(f"{s['t_start_s']:g}–{s['t_end_s']:.3g} s, {s['payload_kg']:g} kg" for s in segs)

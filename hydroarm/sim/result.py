@@ -1,7 +1,8 @@
 """Results of a run: time series at the control rate, saved as NPZ + scenario TOML + metrics JSON.
 
 ``Result.save(dir)`` writes ``result.npz`` (compressed arrays), ``scenario.toml`` (the exact
-scenario that produced it), ``metrics.json`` and ``meta.json`` (status, wall time, version);
+scenario that produced it), ``metrics.json`` and ``meta.json`` (status, wall and CPU time
+[s], version, the plant's joint limits and FLS 2's universes the metrics use);
 ``load_result(dir)`` reads them back. ``to_csv`` and ``to_mat`` (scipy.io) export the series for
 users who compare with Simulink.
 """
@@ -80,10 +81,11 @@ class Result:
             import tomli as tomllib
         return build(Scenario, tomllib.loads(self.scenario_toml))
 
-    def metrics(self) -> dict:
+    def metrics(self, window=None) -> dict:
+        """:func:`~hydroarm.sim.metrics.compute_metrics`; ``window`` overrides ``metrics.window``."""
         from hydroarm.sim.metrics import compute_metrics
 
-        return compute_metrics(self)
+        return compute_metrics(self, window=window)
 
     def save(self, directory: str | Path) -> Path:
         """Write the result folder; returns its path."""

@@ -22,11 +22,12 @@ try:
 except ModuleNotFoundError:  # Python 3.10
     import tomli as tomllib
 
-__all__ = ["ArmSection", "ControllerSection", "InitialState", "PayloadSchedule", "PlantSection", "ReferenceSection",
-           "Scenario", "SensorSection", "builtin_scenarios", "load_scenario"]
+__all__ = ["ArmSection", "ControllerSection", "InitialState", "MetricsSection", "PayloadSchedule", "PlantSection",
+           "ReferenceSection", "Scenario", "SensorSection", "builtin_scenarios", "load_scenario"]
 
 SCENARIO_DIR = Path(__file__).resolve().parents[1] / "scenarios"
-REFERENCE_TYPES = ("joint-sine", "joint-step", "joint-sawtooth", "task-ellipse", "task-printed")
+REFERENCE_TYPES = ("joint-sine", "joint-step", "joint-sawtooth", "joint-chirp", "joint-multisine", "table",
+                   "task-ellipse", "task-printed", "user")
 
 
 @dataclass(frozen=True)
@@ -51,6 +52,10 @@ class PlantSection:
 
 @dataclass(frozen=True)
 class InitialState:
+    """Where the arm starts: at ``q``, ``qd`` (``start = "state"``) or at rest on q_d(0)
+    (``start = "reference"``: no reaching phase; ``q`` and ``qd`` are then not used)."""
+
+    start: str = field("state", choices=("state", "reference"), doc="state: q, qd below; reference: q_d(0), at rest")
     q: tuple[float, ...] = field((0.1, 0.6, 0.8), length=3, unit="rad", doc="Sec. 4: q(0)")
     qd: tuple[float, ...] = field((0.0, 0.0, 0.0), length=3, unit="rad/s")
 
@@ -98,8 +103,33 @@ class ReferenceSection:
     center: tuple[float, ...] = field((0.3, 0.0, 0.55), length=3, unit="m", doc="task-*: path centre")
     semi_axes: tuple[float, ...] = field((0.1, 0.2), length=2, unit="m", doc="task-*: x and y amplitudes")
     z_slope: float = field(0.1, doc="task-*: Pz = cz + z_slope·(Px + Py)")
+    chirp_f0_hz: tuple[float, ...] = field((0.05, 0.05, 0.05), length=3, ge=0.0, unit="Hz",
+                                           doc="joint-chirp: frequency at t = 0")
+    chirp_f1_hz: tuple[float, ...] = field((1.0, 1.0, 1.0), length=3, ge=0.0, unit="Hz",
+                                           doc="joint-chirp: frequency at the end of the sweep")
+    chirp_time: float = field(10.0, gt=0.0, unit="s", doc="joint-chirp: sweep duration (then held at f1)")
+    chirp_sweep: str = field("linear", choices=("linear", "exponential"), doc="joint-chirp: frequency law")
+    multisine_hz: tuple[tuple[float, ...], ...] = field(((0.1, 0.3, 0.7),) * 3, unit="Hz",
+                                                        doc="joint-multisine: component frequencies, per joint")
+    multisine_deg: tuple[tuple[float, ...], ...] = field(((10.0, 5.0, 2.0),) * 3, unit="deg",
+                                                         doc="joint-multisine: component amplitudes, per joint")
+    multisine_phase_rad: tuple[tuple[float, ...], ...] = field((), unit="rad",
+                                                               doc="joint-multisine: phases per joint ([]: Schroeder)")
+    table_file: str = field("", doc="table: CSV of t,q1,q2,q3 [rad], t,q1_deg,q2_deg,q3_deg or t,x,y,z [m]")
+    table_spline: str = field("not-a-knot", choices=("not-a-knot", "clamped", "natural"),
+                              doc="table: cubic spline end condition (clamped: at rest at both ends)")
+    source: str = field("", doc="user: the Python callable given to simulate(reference=...)")
 
     def __post_init__(self) -> None:
+        if self.type == "joint-chirp" and self.chirp_sweep == "exponential":
+            for j, (a, b) in enumerate(zip(self.chirp_f0_hz, self.chirp_f1_hz)):
+                if not (a > 0.0 and b > 0.0):
+                    raise ScenarioError(f"reference: an exponential chirp needs chirp_f0_hz and chirp_f1_hz > 0 [Hz], "
+                                        f"joint {j + 1} has {a:g} and {b:g}")
+        if self.type == "joint-multisine":
+            self._check_multisine()
+        if self.type == "table" and not self.table_file:
+            raise ScenarioError("reference.table_file: a table reference needs a CSV file")
         if self.type == "joint-step":
             if len(self.step_times) != len(self.step_targets_deg):
                 raise ScenarioError(f"reference: {len(self.step_times)} step_times but "
@@ -109,6 +139,33 @@ class ReferenceSection:
                     raise ScenarioError(f"reference.step_targets_deg[{i}]: expected 3 angles, got {list(tgt)!r}")
             if any(b <= a for a, b in zip(self.step_times, self.step_times[1:])):
                 raise ScenarioError(f"reference.step_times out of order: {list(self.step_times)!r}")
+
+    def _check_multisine(self) -> None:
+        hz, deg, ph = self.multisine_hz, self.multisine_deg, self.multisine_phase_rad
+        for key, val in (("multisine_hz", hz), ("multisine_deg", deg)) + ((("multisine_phase_rad", ph),) if ph else ()):
+            if len(val) != 3:
+                raise ScenarioError(f"reference.{key}: expected one list per joint (3), got {len(val)}")
+        for j in range(3):
+            if len(deg[j]) != len(hz[j]) or (ph and len(ph[j]) != len(hz[j])):
+                raise ScenarioError(f"reference: joint {j + 1} has {len(hz[j])} multisine_hz but {len(deg[j])} "
+                                    f"multisine_deg" + (f" and {len(ph[j])} multisine_phase_rad" if ph else ""))
+            for k, f in enumerate(hz[j]):
+                if not f > 0.0:
+                    raise ScenarioError(f"reference.multisine_hz[{j}][{k}]: must be > 0 [Hz], got {f:g}")
+
+
+@dataclass(frozen=True)
+class MetricsSection:
+    """What the metrics report besides the whole run (hydroarm.sim.metrics)."""
+
+    window: tuple[float, ...] = field((), ge=0.0, unit="s",
+                                      doc="[t0, t1] or [t0] (to the end): errors also inside this window")
+
+    def __post_init__(self) -> None:
+        if len(self.window) > 2:
+            raise ScenarioError(f"metrics.window: expected [t0] or [t0, t1] [s], got {list(self.window)!r}")
+        if len(self.window) == 2 and not self.window[1] > self.window[0]:
+            raise ScenarioError(f"metrics.window: t1 = {self.window[1]:g} [s] must be after t0 = {self.window[0]:g} [s]")
 
 
 @dataclass(frozen=True)
@@ -151,6 +208,7 @@ class Scenario:
     reference: ReferenceSection = field(default_factory=ReferenceSection)
     controller: ControllerSection = field(default_factory=ControllerSection)
     sensors: SensorSection = field(default_factory=SensorSection)
+    metrics: MetricsSection = field(default_factory=MetricsSection)
 
     def __post_init__(self) -> None:
         ratio = self.dt_control / self.dt_plant
@@ -166,6 +224,16 @@ class Scenario:
             if abs(k - round(k)) > 1e-6:
                 raise ScenarioError(f"payload.times[{i}] = {t:g} [s] is not on the control grid "
                                     f"(dt_control = {self.dt_control:g} [s])")
+        if self.initial.start == "reference" and any(self.initial.qd):
+            raise ScenarioError(f"initial.qd = {list(self.initial.qd)!r} [rad/s]: with initial.start = 'reference' the "
+                                f"arm starts at rest on q_d(0); set qd to zeros or start = 'state'")
+
+    @property
+    def control_times(self):
+        """The control samples' times t_k = k·dt_control [s], k = 0 .. n_control − 1 (numpy array)."""
+        import numpy as np
+
+        return np.arange(self.n_control) * self.dt_control
 
     @property
     def substeps(self) -> int:
@@ -242,12 +310,38 @@ def _read(name_or_path: str | Path) -> tuple[dict, str]:
 
 
 def load_scenario(name_or_path: str | Path, overrides: dict[str, Any] | None = None) -> Scenario:
-    """A validated :class:`Scenario` from a built-in name or a TOML path, with dotted overrides."""
-    data, _ = _read(name_or_path)
+    """A validated :class:`Scenario` from a built-in name or a TOML path, with dotted overrides.
+
+    A relative ``reference.table_file`` is looked up next to the scenario file, then in the
+    current folder, and stored as an absolute path (so the saved scenario names the file read)."""
+    data, source = _read(name_or_path)
     data = apply_overrides(data, overrides)
     scenario = build(Scenario, data)
+    scenario = _resolve_table(scenario, _folder_of(name_or_path, source))
     _validate_semantics(scenario)
     return scenario
+
+
+def _folder_of(name_or_path, source: str) -> Path:
+    p = Path(source)
+    return p.resolve().parent if p.suffix == ".toml" else SCENARIO_DIR
+
+
+def _resolve_table(sc: Scenario, folder: Path) -> Scenario:
+    import dataclasses
+
+    f = sc.reference.table_file
+    if sc.reference.type != "table" or not f:
+        return sc
+    p = Path(f).expanduser()
+    if not p.is_absolute():
+        for base in (folder, Path.cwd()):
+            if (base / p).is_file():
+                p = base / p
+                break
+    if not p.is_file():
+        raise ScenarioError(f"reference.table_file: {f!r} is not a file (looked in {folder} and the current folder)")
+    return dataclasses.replace(sc, reference=dataclasses.replace(sc.reference, table_file=str(p.resolve())))
 
 
 def _validate_semantics(sc: Scenario) -> None:
@@ -262,8 +356,32 @@ def _validate_semantics(sc: Scenario) -> None:
     if presets is not None and sc.controller.preset not in presets:
         raise ScenarioError(f"controller.preset: unknown preset {sc.controller.preset!r}; "
                             f"valid: {', '.join(sorted(presets))}")
-    if sc.reference.type.startswith("task-"):
+    if sc.reference.type.startswith("task-") or sc.reference.type == "table":
         _check_task_reachable(sc)
+    _check_limits(sc)
+
+
+def _check_limits(sc: Scenario) -> None:
+    """The initial pose, and a joint-space reference on every control sample, must lie within
+    the plant URDF's joint limits (task-space paths are kept inside them by the IK)."""
+    import numpy as np
+
+    from hydroarm.arm import load_arm
+    from hydroarm.sim.reference import check_within_limits, evaluate_reference, task_points
+    from hydroarm.sim.simulate import resolve_urdf
+
+    arm = load_arm(resolve_urdf(sc.arm.urdf))
+    lo, hi = arm.lower_limits, arm.upper_limits
+    if sc.initial.start == "state":
+        check_within_limits(np.asarray(sc.initial.q), [0.0], lo, hi, what="initial.q")
+    ref = sc.reference
+    if ref.type == "user" or ref.type.startswith("task-"):
+        return
+    t = sc.control_times
+    if ref.type == "table" and task_points(ref, t[:1]) is not None:
+        return
+    q_d, _, _ = evaluate_reference(ref, t)
+    check_within_limits(q_d, t, lo, hi, what=f"reference ({ref.type})")
 
 
 def _check_task_reachable(sc: Scenario) -> None:
@@ -272,12 +390,19 @@ def _check_task_reachable(sc: Scenario) -> None:
 
     from hydroarm.arm import load_arm
     from hydroarm.errors import ReachabilityError
-    from hydroarm.sim.reference import task_path
+    from hydroarm.sim.reference import task_path, task_points
     from hydroarm.sim.simulate import resolve_urdf
 
     arm = load_arm(resolve_urdf(sc.arm.urdf))
-    t = np.linspace(0.0, min(sc.duration, sc.reference.period), 97)
-    p, _, _ = task_path(sc.reference, t)
+    if sc.reference.type == "table":  # a table's whole run, at its own rows or finer
+        t = np.linspace(0.0, sc.control_times[-1], 97)
+        path = task_points(sc.reference, t)
+        if path is None:  # a joint-space table
+            return
+        p = path[0]
+    else:
+        t = np.linspace(0.0, min(sc.duration, sc.reference.period), 97)
+        p, _, _ = task_path(sc.reference, t)
     q = np.asarray(sc.initial.q, float)
     for ti, pi in zip(t, p):
         try:

@@ -24,7 +24,8 @@ from hydroarm.errors import ScenarioError, SimulationDiverged
 from hydroarm.sim import _rigid
 from hydroarm.sim._rk4 import sample_terms, state_within
 from hydroarm.sim.plant import Plant
-from hydroarm.sim.reference import evaluate_reference
+from hydroarm.sim.metrics import run_facts
+from hydroarm.sim.reference import callable_name, check_within_limits, evaluate_callable, evaluate_reference
 from hydroarm.sim.result import SERIES, Result
 from hydroarm.sim.sensors import SensorModel
 
@@ -108,18 +109,30 @@ def _progress(total: int, enabled: bool, desc: str):
 
 
 def simulate(scenario, progress: bool = True, viz=False, controller=None, controller_name: str | None = None,
-             realtime: bool = True) -> Result:
-    """Run a scenario; returns a :class:`Result` (raises SimulationDiverged with ``.result`` kept)."""
+             realtime: bool = True, reference=None) -> Result:
+    """Run a scenario; returns a :class:`Result` (raises SimulationDiverged with ``.result`` kept).
+
+    ``reference``: a Python callable ``f(t) -> (q_d, qd_d, qdd_d)`` (t a float [s]; three
+    3-vectors in rad, rad/s, rad/s²) used instead of the scenario's ``[reference]``; it is
+    sampled once per control period before the run, and the saved scenario records
+    ``reference.type = "user"`` with the callable's name. The reference (on every control sample)
+    and the initial pose must lie within the plant URDF's joint limits (ScenarioError otherwise).
+    """
     from hydroarm.control import Measurement, Reference
 
     sc = scenario
+    if reference is not None:
+        sc = _with_user_reference(sc, reference)
     plant = build_plant(sc)
     ctrl = controller if controller is not None else build_controller(sc, controller_name)
     sensors = SensorModel(sc.sensors, sc.dt_control, sc.seed)
     N = sc.n_control
     t = np.arange(N) * sc.dt_control
-    q_d, qd_d, qdd_d = evaluate_reference(sc.reference, t, arm=plant.arm, q_start=np.asarray(sc.initial.q))
-    x = plant.initial_state(sc.initial.q, sc.initial.qd)
+    q_d, qd_d, qdd_d = _reference_samples(sc, t, plant.arm, reference)
+    if sc.initial.start == "reference":
+        x = plant.initial_state(q_d[0], np.zeros(3))
+    else:
+        x = plant.initial_state(sc.initial.q, sc.initial.qd)
     arm = plant.arm
     nominal = getattr(ctrl, "model_arm", None)
     nominal_body = _compiled_body(nominal) if plant.body is not None else None
@@ -135,7 +148,7 @@ def simulate(scenario, progress: bool = True, viz=False, controller=None, contro
     view = _start_view(viz, arm, realtime)
     bar = _progress(N, progress and sc.duration * 0.2 > 1.0, f"{sc.name} [{getattr(ctrl, 'name', 'controller')}]")
     status, message, k_end = "completed", "", N
-    wall0 = time.perf_counter()
+    wall0, cpu0 = time.perf_counter(), time.process_time()
     qd_measured = sensors.measures_velocity
     dt, sub = sc.dt_plant, sc.substeps
     try:
@@ -165,17 +178,39 @@ def simulate(scenario, progress: bool = True, viz=False, controller=None, contro
             bar.close()
         if view is not None and viz is True:  # a view the caller passed in stays open
             view.close()
-    wall = time.perf_counter() - wall0
+    wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
     series = {key: val[:k_end] for key, val in log.items()}
     _kinematics(series, arm)
-    meta = {"controller": getattr(ctrl, "name", type(ctrl).__name__), "wall_time_s": wall,
-            "hydroarm_version": __version__, "scenario": sc.name}
+    meta = {"controller": getattr(ctrl, "name", type(ctrl).__name__), "wall_time_s": wall, "cpu_time_s": cpu,
+            "hydroarm_version": __version__, "scenario": sc.name, **run_facts(arm, ctrl)}
     result = Result(series, sc.to_toml(), status, message, meta)
     if status != "completed":
         err = SimulationDiverged(message)
         err.result = result
         raise err
     return result
+
+
+def _with_user_reference(sc, f):
+    import dataclasses
+
+    if not callable(f):
+        raise ScenarioError(f"simulate(reference=...): expected a callable t -> (q_d, qd_d, qdd_d), got {f!r}")
+    ref = dataclasses.replace(sc.reference, type="user", source=callable_name(f))
+    return dataclasses.replace(sc, reference=ref)
+
+
+def _reference_samples(sc, t, arm, f):
+    """q_d, q̇_d, q̈_d on the control grid, checked against the plant's joint limits."""
+    if f is not None:
+        q_d, qd_d, qdd_d = evaluate_callable(f, t)
+    else:
+        q_d, qd_d, qdd_d = evaluate_reference(sc.reference, t, arm=arm, q_start=np.asarray(sc.initial.q))
+    lo, hi = arm.lower_limits, arm.upper_limits
+    if sc.initial.start == "state":
+        check_within_limits(np.asarray(sc.initial.q), [0.0], lo, hi, what="initial.q")
+    check_within_limits(q_d, t, lo, hi, what=f"reference ({sc.reference.source or sc.reference.type})")
+    return q_d, qd_d, qdd_d
 
 
 def _start_view(viz, arm, realtime):
