@@ -15,6 +15,23 @@ def add_scenario_options(p, controller: bool = True) -> None:
                    help="override a scenario field, e.g. --set duration=5 --set controller.gains.lambda=[60,60,50]")
     p.add_argument("--out", metavar="DIR", help="output folder (default: out/<scenario>...)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_window_option(p)
+
+
+def add_window_option(p) -> None:
+    p.add_argument("--window", metavar="T0:T1", help="also report errors inside [T0, T1] [s] (T1 empty: to the end), "
+                                                     "e.g. --window 2: (sets metrics.window)")
+
+
+def parse_window(text: str) -> list[float]:
+    """``--window`` text: ``T0:T1``, ``T0:`` or ``T0`` [s] → [t0, t1] or [t0] (metrics.window)."""
+    a, sep, b = text.partition(":")
+    try:
+        t0 = float(a) if a.strip() else 0.0
+        out = [t0] + ([float(b)] if sep and b.strip() else [])
+    except ValueError:
+        raise ScenarioError(f"--window {text!r}: expected T0:T1 or T0: in seconds, e.g. --window 2:") from None
+    return out
 
 
 def overrides_from(args) -> dict:
@@ -29,6 +46,8 @@ def overrides_from(args) -> dict:
     if getattr(args, "urdf", None):
         out["arm.urdf"] = args.urdf
         out["controller.urdf"] = args.urdf
+    if getattr(args, "window", None):
+        out["metrics.window"] = parse_window(args.window)
     return out
 
 

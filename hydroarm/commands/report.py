@@ -5,13 +5,14 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from hydroarm.commands._common import writable_dir
+from hydroarm.commands._common import add_window_option, parse_window, writable_dir
 
 
 def add_parser(sub) -> None:
     p = sub.add_parser("report", help="redraw figures from saved results", description=__doc__)
     p.add_argument("results", nargs="+", metavar="RESULT_DIR", help="result folders (from run or compare)")
     p.add_argument("--out", metavar="DIR", help="output folder (default: <first result>/../figures)")
+    add_window_option(p)
     p.set_defaults(func=run)
 
 
@@ -29,7 +30,8 @@ def run(args) -> int:
         results[name] = r
     out = writable_dir(args.out or Path(args.results[0]).resolve().parent / "figures")
     figs = write_figures(results, out)
-    metrics = {k: r.metrics() for k, r in results.items()}
+    window = parse_window(args.window) if args.window else None  # None: each result's metrics.window
+    metrics = {k: r.metrics(window=window) for k, r in results.items()}
     table = metrics_table(metrics)
     (out / "metrics.md").write_text(table)
     (out / "metrics.json").write_text(json.dumps(metrics, indent=2))

@@ -25,6 +25,7 @@ def add_parser(sub) -> None:
 def run(args) -> int:
     from hydroarm.errors import SimulationDiverged
     from hydroarm.sim import load_scenario, simulate
+    from hydroarm.sim.metrics import window_label
 
     ov = overrides_from(args)
     if args.controller:
@@ -46,6 +47,9 @@ def run(args) -> int:
         res.to_mat(out / "result.mat")
     m = res.metrics()
     rm = ", ".join(f"{x:.3f}" for x in m["rmse_deg"])
-    print(f"{sc.name} [{res.meta['controller']}]: RMSE per joint {rm} [deg], wall time {res.meta['wall_time_s']:.2f} [s]")
+    w = m["window"]
+    win = f"; window {window_label(w)}: {', '.join(f'{x:.3f}' for x in w['rmse_deg'])} [deg]" if w else ""
+    print(f"{sc.name} [{res.meta['controller']}]: RMSE per joint {rm} [deg] (whole run){win}; "
+          f"wall time {res.meta['wall_time_s']:.2f} [s], CPU {res.meta['cpu_time_s']:.2f} [s]")
     print(f"result written to {out}")
     return 0

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["compute_metrics", "metrics_table", "run_facts"]
+__all__ = ["compute_metrics", "metrics_table", "run_facts", "window_label"]
 
 
 def run_facts(arm, controller) -> dict:
@@ -80,6 +80,7 @@ def _window_metrics(t, e, window) -> dict:
     ew = e[inside]
     n = int(inside.sum())
     m = {
+        "requested_s": [float(x) for x in window],  # as given: [t0] runs to the end
         "t0_s": t0,
         "t1_s": min(t1, float(t[-1])) if len(t) else t1,  # the window's end inside the run
         "samples": n,
@@ -173,8 +174,9 @@ def _fmt_mean(values) -> str:
     return "—" if values is None else f"{np.mean(values):.2f}"
 
 
-def _window_label(w: dict) -> str:
-    return f"{w['t0_s']:g}–{w['t1_s']:.4g} s"
+def window_label(w: dict) -> str:
+    req = w.get("requested_s", [w["t0_s"], w["t1_s"]])
+    return f"{req[0]:g}–{req[1]:g} s" if len(req) > 1 else f"from {req[0]:g} s"
 
 
 def _pct3(values) -> str:
@@ -188,7 +190,7 @@ def metrics_table(metrics: dict[str, dict]) -> str:
     the joint speeds against the URDF's limits and how often FLS 2's inputs were clipped."""
     windows = [m["window"] for m in metrics.values() if m.get("window")]
     win = windows[0] if windows else None
-    tag = f" (run / {_window_label(win)})" if win else ""
+    tag = " (run / win)" if win else ""
     lines = [
         f"| controller | RMSE q1 [deg]{tag} | RMSE q2 [deg]{tag} | RMSE q3 [deg]{tag} | RMSE all [deg]{tag} "
         f"| max abs e [deg]{tag} | RMS u [V] | saturated [%] | chattering [V/s] | observer RMS [N·m] | status |",
@@ -214,8 +216,8 @@ def metrics_table(metrics: dict[str, dict]) -> str:
             f"| {100 * np.mean(m['saturation_fraction']):.1f} | {np.mean(m['chattering_V_per_s']):.0f} "
             f"| {_fmt_mean(m['observer_error_rms_Nm'])} | {m['status']} |")
     if win:
-        lines += ["", f"Error columns: whole run / inside metrics.window = {_window_label(win)} "
-                      f"({win['samples']} samples)."]
+        lines += ["", f"Error columns: whole run / inside the window (win: metrics.window, {window_label(win)}, "
+                      f"{win['samples']} samples)."]
     if any("peak_speed_rad_s" in m for m in metrics.values()):
         lims = next((m.get("velocity_limit_rad_s") for m in metrics.values() if m.get("velocity_limit_rad_s")), None)
         lim = f" (URDF limits {', '.join(f'{v:g}' for v in lims)} rad/s)" if lims else ""

@@ -338,8 +338,10 @@ def check_within_limits(q, t, lower, upper, what: str = "reference", tol: float 
     side = "above the upper" if ex[worst, j] > 0 else "below the lower"
     limit = hi[j] if ex[worst, j] > 0 else lo[j]
     d = abs(ex[worst, j])
-    when = f"at t = {t[first]:.4g} [s]" if len(t) == 1 or first == worst else \
-        f"from t = {t[first]:.4g} [s], furthest at t = {t[worst]:.4g} [s]"
-    raise ScenarioError(f"{what}: joint {j + 1} leaves its limits [{np.degrees(lo[j]):.4g}, {np.degrees(hi[j]):.4g}]"
-                        f" [deg] {when}: q{j + 1} = {np.degrees(q[worst, j]):.4g} [deg], {np.degrees(d):.3g} [deg] "
-                        f"({d:.3g} [rad]) {side} limit {np.degrees(limit):.4g} [deg]")
+    by = f"{np.degrees(d):.3g} [deg] ({d:.3g} [rad]) {side} limit {np.degrees(limit):.4g} [deg]"
+    limits = f"[{np.degrees(lo[j]):.4g}, {np.degrees(hi[j]):.4g}] [deg]"
+    if len(t) == 1:
+        raise ScenarioError(f"{what}: joint {j + 1} at {q[0, j]:.4g} [rad] ({np.degrees(q[0, j]):.4g} [deg]) is {by} "
+                            f"(limits {limits})")
+    raise ScenarioError(f"{what}: joint {j + 1} is outside its limits {limits} from t = {t[first]:.4g} [s]; furthest "
+                        f"out at t = {t[worst]:.4g} [s], q{j + 1} = {np.degrees(q[worst, j]):.4g} [deg]: {by}")

@@ -122,7 +122,7 @@ class ReferenceSection:
 
     def __post_init__(self) -> None:
         if self.type == "joint-chirp" and self.chirp_sweep == "exponential":
-            for j, (a, b) in enumerate(zip(self.chirp_f0_hz, self.chirp_f1_hz)):
+            for j, (a, b) in enumerate(zip(self.chirp_f0_hz, self.chirp_f1_hz, strict=True)):
                 if not (a > 0.0 and b > 0.0):
                     raise ScenarioError(f"reference: an exponential chirp needs chirp_f0_hz and chirp_f1_hz > 0 [Hz], "
                                         f"joint {j + 1} has {a:g} and {b:g}")
@@ -165,7 +165,8 @@ class MetricsSection:
         if len(self.window) > 2:
             raise ScenarioError(f"metrics.window: expected [t0] or [t0, t1] [s], got {list(self.window)!r}")
         if len(self.window) == 2 and not self.window[1] > self.window[0]:
-            raise ScenarioError(f"metrics.window: t1 = {self.window[1]:g} [s] must be after t0 = {self.window[0]:g} [s]")
+            raise ScenarioError(f"metrics.window: t1 = {self.window[1]:g} [s] must be after "
+                                f"t0 = {self.window[0]:g} [s]")
 
 
 @dataclass(frozen=True)

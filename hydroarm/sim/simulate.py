@@ -23,8 +23,8 @@ from hydroarm import __version__
 from hydroarm.errors import ScenarioError, SimulationDiverged
 from hydroarm.sim import _rigid
 from hydroarm.sim._rk4 import sample_terms, state_within
-from hydroarm.sim.plant import Plant
 from hydroarm.sim.metrics import run_facts
+from hydroarm.sim.plant import Plant
 from hydroarm.sim.reference import callable_name, check_within_limits, evaluate_callable, evaluate_reference
 from hydroarm.sim.result import SERIES, Result
 from hydroarm.sim.sensors import SensorModel
