@@ -137,9 +137,12 @@ def test_fls2_input_clipping_share():
 def test_run_facts_carry_the_controllers_fls2_universes():
     """The universes recorded for the metrics are those of the shipped FLS 2 file, read here
     straight from its TOML (per-joint overrides over the shared universe)."""
-    import tomllib
-
+    try:
+        import tomllib
+    except ModuleNotFoundError:  # Python 3.10
+        import tomli as tomllib
     from hydroarm.control.fuzzy import FLS2_PATH
+
     from hydroarm.sim import load_scenario
     from hydroarm.sim.metrics import run_facts
     from hydroarm.sim.simulate import build_controller, build_plant
@@ -166,7 +169,8 @@ def test_table_marks_whole_run_and_window():
     table = metrics_table({"x": m})
     head, _, row = table.splitlines()[:3]
     assert "RMSE q1 [deg] (run / win)" in head and "max abs e [deg] (run / win)" in head
-    assert f"| {m['rmse_deg'][0]:.3f} / 0.000 |" in row and f"| {np.degrees(0.02):.3f} / {np.degrees(0.01):.3f} |" in row
+    assert f"| {m['rmse_deg'][0]:.3f} / 0.000 |" in row
+    assert f"| {np.degrees(0.02):.3f} / {np.degrees(0.01):.3f} |" in row
     assert "win: metrics.window, from 1 s, 2000 samples" in table
     assert "(URDF limits 2.5, 2.5, 3 rad/s)" in table and "| x | 0.00, 0.00, 0.00 | 0.0, 0.0, 0.0 | — |" in table
     plain = metrics_table({"x": compute_metrics(res, window=())})

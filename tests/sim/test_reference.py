@@ -2,12 +2,23 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
 from hydroarm.arm import load_arm
+from hydroarm.errors import ScenarioError
 from hydroarm.sim import load_scenario
-from hydroarm.sim.reference import evaluate_reference, task_path
+from hydroarm.sim.reference import (
+    check_within_limits,
+    evaluate_callable,
+    evaluate_reference,
+    read_table,
+    schroeder_phases,
+    task_path,
+)
+from hydroarm.sim.scenario import ReferenceSection
 
 DT = 1e-3
 
@@ -71,17 +82,6 @@ def test_task_paths_pass_through_ik():
 
 
 # ---- references for studies: chirp, multi-sine, table, user code; joint limits ----------------
-
-import dataclasses  # noqa: E402
-
-from hydroarm.errors import ScenarioError  # noqa: E402
-from hydroarm.sim.reference import (  # noqa: E402
-    check_within_limits,
-    evaluate_callable,
-    read_table,
-    schroeder_phases,
-)
-from hydroarm.sim.scenario import ReferenceSection  # noqa: E402
 
 
 def _fd_errors(q, qd, qdd, dt):

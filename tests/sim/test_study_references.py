@@ -127,7 +127,8 @@ def test_user_callable_outside_the_limits_is_refused():
      r"reference \(joint-chirp\): joint 3 is outside its limits .* from t = 0 \[s\]; furthest out .*: 15 \[deg\] "
      r"\(0.262 \[rad\]\) above the upper limit 160"),
     (["multisine-demo", "--set", "reference.offset_deg=[110,60,90]"], r"reference \(joint-multisine\): joint 1 "),
-    (["table-demo", "--set", "duration=20"], r"table-demo.csv' covers t = 0 \.\. 10 \[s\], the run needs 0 \.\. 19.999"),
+    (["table-demo", "--set", "duration=20"],
+     r"table-demo.csv' covers t = 0 \.\. 10 \[s\], the run needs 0 \.\. 19.999"),
     (["paper-sim-sine", "--window", "2:x"], r"--window '2:x': expected T0:T1"),
 ])
 def test_out_of_limits_and_bad_windows_are_one_line_exit_2(capsys, args, message):
@@ -175,6 +176,11 @@ def test_run_and_compare_report_the_window(tmp_path, capsys):
     assert m["velocity_limit_rad_s"] == [2.5, 2.5, 3.0]  # urdf/hydroarm.urdf
     meta = json.loads((out / "meta.json").read_text())
     assert meta["cpu_time_s"] > 0.0 and meta["wall_time_s"] > 0.0
+
+    assert main(["report", str(out), "--window", "0.3:", "--out", str(tmp_path / "rep")]) == 0
+    capsys.readouterr()
+    rep = json.loads((tmp_path / "rep" / "metrics.json").read_text())
+    assert [m["window"]["requested_s"] for m in rep.values()] == [[0.3]]
 
     cmp_out = tmp_path / "cmp"
     assert main(["compare", "chirp-demo", "--set", "duration=0.4", "--window", "0.1:", "--controllers", "bsmc,afbsmc",
