@@ -48,8 +48,17 @@ def run(args) -> int:
     m = res.metrics()
     rm = ", ".join(f"{x:.3f}" for x in m["rmse_deg"])
     w = m["window"]
-    win = f"; window {window_label(w)}: {', '.join(f'{x:.3f}' for x in w['rmse_deg'])} [deg]" if w else ""
+    win = ""
+    if w and w["samples"]:
+        win = f"; window {window_label(w)}: {', '.join(f'{x:.3f}' for x in w['rmse_deg'])} [deg]"
+    elif w:
+        win = f"; window {window_label(w)}: no samples (the run ends at {res.t[-1]:g} [s])"
     print(f"{sc.name} [{res.meta['controller']}]: RMSE per joint {rm} [deg] (whole run){win}; "
           f"wall time {res.meta['wall_time_s']:.2f} [s], CPU {res.meta['cpu_time_s']:.2f} [s]")
+    above = m["speed_above_limit_fraction"]
+    if above is not None and any(above):
+        print(f"joint speeds above the URDF velocity limits ({', '.join(f'{v:g}' for v in m['velocity_limit_rad_s'])} "
+              f"[rad/s]) on {', '.join(f'{100 * a:.1f}' for a in above)} % of samples; peak "
+              f"{', '.join(f'{v:.2f}' for v in m['peak_speed_rad_s'])} [rad/s]")
     print(f"result written to {out}")
     return 0

@@ -200,7 +200,7 @@ def metrics_table(metrics: dict[str, dict]) -> str:
     def pair(whole: float, w: dict | None, key, reduce=None) -> str:
         cell = f"{whole:.3f}"
         if win:
-            if w is None:
+            if w is None or not w["samples"]:
                 return cell + " / —"
             v = w[key] if reduce is None else reduce(w[key])
             cell += f" / {v:.3f}"
