@@ -138,12 +138,13 @@ def compute_metrics(result, window=None) -> dict:
     m["window"] = _window_metrics(t, e, window) if window else None
     # joint speeds against the URDF's velocity limits
     meta = getattr(result, "meta", None) or {}
-    speed = np.abs(s["qd"])
-    m["peak_speed_rad_s"] = speed.max(axis=0).tolist() if len(t) else [float("nan")] * 3
+    has_speed = "qd" in s and len(t) > 0  # a rig log may hold no true velocity
+    speed = np.abs(s["qd"]) if has_speed else None
+    m["peak_speed_rad_s"] = speed.max(axis=0).tolist() if has_speed else None
     vlim = (meta.get("joint_limits") or {}).get("velocity_rad_s")
     m["velocity_limit_rad_s"] = vlim
     m["speed_above_limit_fraction"] = (np.mean(speed > np.asarray(vlim), axis=0).tolist()
-                                       if vlim is not None and len(t) else None)
+                                       if vlim is not None and has_speed else None)
     m["fls2_input_clipped_fraction"] = _clipped_fraction(s["d_hat"], meta.get("fls2_inputs"))
     # payload segments
     pay = s["payload_kg"]
@@ -218,7 +219,7 @@ def metrics_table(metrics: dict[str, dict]) -> str:
     if win:
         lines += ["", f"Error columns: whole run / inside the window (win: metrics.window, {window_label(win)}, "
                       f"{win['samples']} samples)."]
-    if any("peak_speed_rad_s" in m for m in metrics.values()):
+    if any(m.get("peak_speed_rad_s") is not None for m in metrics.values()):
         lims = next((m.get("velocity_limit_rad_s") for m in metrics.values() if m.get("velocity_limit_rad_s")), None)
         lim = f" (URDF limits {', '.join(f'{v:g}' for v in lims)} rad/s)" if lims else ""
         lines += ["", f"Joint speeds over the whole run{lim}, and the share of samples at which FLS 2's inputs "
@@ -227,7 +228,8 @@ def metrics_table(metrics: dict[str, dict]) -> str:
                   "| FLS 2 inputs clipped q1, q2, q3 [%] |", "|---|---|---|---|"]
         for name, m in metrics.items():
             clip = m.get("fls2_input_clipped_fraction")
-            lines.append(f"| {name} | {', '.join(f'{v:.2f}' for v in m.get('peak_speed_rad_s', []))} "
+            peak = m.get("peak_speed_rad_s")
+            lines.append(f"| {name} | {'—' if peak is None else ', '.join(f'{v:.2f}' for v in peak)} "
                          f"| {_pct3(m.get('speed_above_limit_fraction'))} "
                          f"| {_pct3(None if clip is None else clip['either'])} |")
     segs = next(iter(metrics.values()))["segments"]
