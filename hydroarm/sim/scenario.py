@@ -318,14 +318,15 @@ def load_scenario(name_or_path: str | Path, overrides: dict[str, Any] | None = N
     data, source = _read(name_or_path)
     data = apply_overrides(data, overrides)
     scenario = build(Scenario, data)
-    scenario = _resolve_table(scenario, _folder_of(name_or_path, source))
+    scenario = _resolve_table(scenario, _folder_of(source))
     _validate_semantics(scenario)
     return scenario
 
 
-def _folder_of(name_or_path, source: str) -> Path:
+def _folder_of(source: str) -> Path:
+    """The folder of the scenario file ``_read`` read (a path, or a built-in's name)."""
     p = Path(source)
-    return p.resolve().parent if p.suffix == ".toml" else SCENARIO_DIR
+    return p.resolve().parent if p.is_file() else SCENARIO_DIR
 
 
 def _resolve_table(sc: Scenario, folder: Path) -> Scenario:
