@@ -5,7 +5,7 @@ STAMP  := $(VENV)/.installed
 ONLY   ?=
 OUT    ?= out
 
-.PHONY: setup test demo bench reproduce urdf clean
+.PHONY: setup test test-wallclock demo bench reproduce urdf clean
 
 setup: $(STAMP)
 
@@ -16,7 +16,12 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 test: $(STAMP)
+	$(VENV)/bin/ruff check .
 	$(PY) -m pytest -q
+
+# the tests that assert wall-clock budgets (left out of `make test`: a loaded machine fails them)
+test-wallclock: $(STAMP)
+	$(PY) -m pytest -q -m wallclock
 
 demo: $(STAMP)
 	$(VENV)/bin/hydroarm compare paper-sim-sine --out $(OUT)/paper-sim-sine

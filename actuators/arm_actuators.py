@@ -293,7 +293,7 @@ class ArmActuators(v.Replaceable):
         q, qd, p, u = _vec("q", q), _vec("qd", qd), _vec("p", p, 6), _vec("u", u)
         y, ja = self._positions_reference(q)
         out = np.empty(6)
-        for i, (act, valve) in enumerate(zip(self.actuators, self.valves)):
+        for i, (act, valve) in enumerate(zip(self.actuators, self.valves, strict=True)):
             out[2 * i], out[2 * i + 1] = act.pressure_rates(
                 y[i], ja[i] * qd[i], p[2 * i], p[2 * i + 1], u[i],
                 valve, self.supply, self.fluid, self.relief,
@@ -344,7 +344,7 @@ class ArmActuators(v.Replaceable):
         x3 = self.actuator_forces(p)
         F1 = np.empty(3)
         F2 = np.empty(3)
-        for i, (act, valve) in enumerate(zip(self.actuators, self.valves)):
+        for i, (act, valve) in enumerate(zip(self.actuators, self.valves, strict=True)):
             F1[i] = -(k1[i] * act.area_1 + k2[i] * act.area_2) * ja[i]  # Eq. 16
             xi1, xi2 = valve.xi(p[2 * i], p[2 * i + 1], u_sign[i], self.supply, self.xi_floor_pressure)
             F2[i] = k1[i] * xi1 + k2[i] * xi2  # Eq. 16

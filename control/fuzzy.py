@@ -31,12 +31,12 @@ experiment in linguistic synthesis with a fuzzy logic controller", Int. J. Man-M
 from __future__ import annotations
 
 import math
+import tomllib
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
 import numpy as np
-import tomllib
 from hydroarm.control import _fuzzy_kernel as _k
 
 from hydroarm.errors import MeasurementError, ParameterError
@@ -86,7 +86,7 @@ class FuzzyVariable:
     @property
     def sets(self) -> tuple[FuzzySet, ...]:
         """The sets as records, in label order."""
-        return tuple(FuzzySet(lab, *map(float, t)) for lab, t in zip(self.labels, self.triangles))
+        return tuple(FuzzySet(lab, *map(float, t)) for lab, t in zip(self.labels, self.triangles, strict=True))
 
     def index(self, label: str) -> int:
         """Position of ``label`` (KeyError listing the valid labels if absent)."""

@@ -76,7 +76,7 @@ def _parse_urdf(path: Path):
         raise UrdfError(f"{path}: malformed URDF: root element is <{root.tag}>, expected <robot>")
     try:
         robot = yourdfpy.URDF.load(str(path), build_scene_graph=False, load_meshes=False)
-    except Exception as exc:  # lxml and yourdfpy raise many types; all mean a bad file
+    except Exception as exc:  # noqa: BLE001 - lxml and yourdfpy raise many types; all mean a bad file
         msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise UrdfError(f"{path}: malformed URDF: {msg}") from None
     if not robot.validate():
@@ -294,7 +294,8 @@ class Arm:
             return self.ee_jacobian(q)
 
         starts = [q0] + [lo + (hi - lo) * np.array(f) for f in
-                         ((0.5, 0.3, 0.3), (0.5, 0.7, 0.7), (0.2, 0.5, 0.5), (0.8, 0.5, 0.5), (0.5, 0.2, 0.8), (0.5, 0.8, 0.2))]
+                         ((0.5, 0.3, 0.3), (0.5, 0.7, 0.7), (0.2, 0.5, 0.5),
+                          (0.8, 0.5, 0.5), (0.5, 0.2, 0.8), (0.5, 0.8, 0.2))]
         best, best_err = None, np.inf
         for s in starts:
             s = np.clip(s, lo + 1e-9, hi - 1e-9)
@@ -342,7 +343,7 @@ def load_arm(
     free = _check_structure(path, robot, lock)
     try:
         full = pin.buildModelFromUrdf(str(path))
-    except Exception as exc:
+    except Exception as exc:  # noqa: BLE001 - Pinocchio's C++ errors arrive as several types
         raise UrdfError(f"{path}: Pinocchio cannot build the model: {str(exc).splitlines()[0]}") from None
     q_ref = pin.neutral(full)
     lock_ids = []

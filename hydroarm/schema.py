@@ -128,10 +128,8 @@ def to_dict(obj) -> dict:
 
 def parse_value(text: str):
     """A ``--set`` value: TOML syntax (``3``, ``1e-3``, ``[60, 60, 50]``, ``true``, ``"x"``), else a string."""
-    try:
-        import tomllib
-    except ModuleNotFoundError:  # Python 3.10
-        import tomli as tomllib
+    import tomllib
+
     try:
         return tomllib.loads(f"v = {text}")["v"]
     except tomllib.TOMLDecodeError:

@@ -80,7 +80,7 @@ def test_ik_reports_unreachable_points(paper_arm):
 def test_payload_adds_its_gravity_torque(rng):
     """G(q; m) − G(q; 0) = −J0ᵀ (0, 0, −m g) for a point mass at the end effector."""
     arm = load_arm()
-    for q, v, a in random_states(arm, rng, 30):
+    for q, _, _ in random_states(arm, rng, 30):
         g0 = arm.gravity(q)
         arm.set_payload(20.0)
         g20 = arm.gravity(q)

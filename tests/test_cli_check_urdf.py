@@ -10,7 +10,8 @@ from hydroarm.urdf import VARIANTS, path
 
 from hydroarm.cli import main
 
-LINK = '<link name="{n}"><inertial><origin xyz="0 0 0.2"/><mass value="{m}"/><inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial></link>'
+LINK = ('<link name="{n}"><inertial><origin xyz="0 0 0.2"/><mass value="{m}"/>'
+        '<inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial></link>')
 JOINT = ('<joint name="{n}" type="{t}"><parent link="{p}"/><child link="{c}"/><origin xyz="0 0 0.3"/>'
          '<axis xyz="0 1 0"/><limit lower="-1" upper="1" effort="100" velocity="2"/></joint>')
 
@@ -42,7 +43,8 @@ def test_summary_of_reduced_example_robot(capsys):
     from hydroarm.arm import example_robot_urdf
 
     ur5 = example_robot_urdf("ur_description/urdf/ur5_robot.urdf")
-    args = ["check-urdf", str(ur5), "--lock", "wrist_1_joint=0", "--lock", "wrist_2_joint=0", "--lock", "wrist_3_joint=0"]
+    args = ["check-urdf", str(ur5), "--lock", "wrist_1_joint=0", "--lock", "wrist_2_joint=0",
+            "--lock", "wrist_3_joint=0"]
     assert main(args) == 0
     assert "not the paper's" in capsys.readouterr().out
 

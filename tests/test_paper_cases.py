@@ -29,7 +29,7 @@ def all_runs():
     """Each scenario × controller for 6 s (through the first payload change at 5 s), on 2 cores."""
     jobs = [(s, c, 6.0) for s in SCENARIOS for c in CONTROLLERS]
     with ProcessPoolExecutor(max_workers=2) as pool:
-        return list(pool.map(_run, *zip(*jobs)))
+        return list(pool.map(_run, *zip(*jobs, strict=True)))
 
 
 def test_every_scenario_runs_with_every_controller(all_runs):

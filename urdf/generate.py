@@ -172,10 +172,12 @@ def build_robot(variant: str = "paper", geometry: ArmGeometry | None = None) -> 
             visuals=[
                 _visual("upper_arm", Geometry(box=Box(size=np.array([0.06, 0.06, g.l2]))), "link2", (0, 0, g.l2 / 2)),
                 _visual(
-                    "elbow", Geometry(cylinder=Cylinder(radius=0.045, length=0.09)), "actuator", (0, 0, g.l2), (math.pi / 2, 0, 0)
+                    "elbow", Geometry(cylinder=Cylinder(radius=0.045, length=0.09)), "actuator", (0, 0, g.l2),
+                    (math.pi / 2, 0, 0),
                 ),
                 _visual(
-                    "cylinder_barrel", Geometry(cylinder=Cylinder(radius=0.028, length=0.25)), "actuator", (-0.07, 0, 0.22)
+                    "cylinder_barrel", Geometry(cylinder=Cylinder(radius=0.028, length=0.25)), "actuator",
+                    (-0.07, 0, 0.22),
                 ),
             ],
         ),

@@ -120,7 +120,7 @@ class Chromium:
         while (left := end - self._loop.time()) > 0:
             try:
                 raw = await asyncio.wait_for(self._ws.read_message(), left)
-            except asyncio.TimeoutError:
+            except TimeoutError:
                 return
             if raw is None:
                 return

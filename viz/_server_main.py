@@ -97,7 +97,7 @@ def _make_bridge(port: int):
                 self.state_stream = ZMQStream(sock)
                 self.state_stream.on_recv(self.on_state)
                 return b"ok " + sock.getsockopt(zmq.LAST_ENDPOINT)
-            except Exception as exc:
+            except Exception as exc:  # noqa: BLE001 - the reply carries it to the client
                 return f"error: {type(exc).__name__}: {exc}".encode()
 
         def on_state(self, frames) -> None:
@@ -111,7 +111,7 @@ def _make_bridge(port: int):
             items, self.pending = self.pending, []
             try:
                 self.painter.paint([self.painter.decode(b) for b in items], force_traces=force_traces)
-            except Exception:
+            except Exception:  # noqa: BLE001 - a bad frame must not stop the server
                 traceback.print_exc()
 
         def flush(self, seq: int, deadline: float) -> None:
@@ -137,7 +137,7 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     try:
         bridge = _make_bridge(args.port)
-    except Exception as exc:  # one line for the parent's error message
+    except Exception as exc:  # noqa: BLE001 - one line for the parent's error message
         print(f"{type(exc).__name__}: {exc}", file=sys.stderr, flush=True)
         return 1
     print(f"zmq_url={bridge.zmq_url}", flush=True)

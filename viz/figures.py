@@ -20,8 +20,8 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
 __all__ = ["COLOURS", "cartesian_tracking", "colour", "fuzzy_gains", "joint_tracking", "load_torques",
            "path_3d", "payload_schedule", "valve_voltages", "write_figures"]

@@ -187,7 +187,7 @@ class _ThreadBackend:
             try:
                 if items or request > self._flushes_served:
                     self.painter.paint(items, force_traces=request > self._flushes_served)
-            except Exception as exc:  # the server died or stalled
+            except Exception as exc:  # noqa: BLE001 - the server died or stalled
                 self._failed = True
                 self._on_failure(f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__)
             with self._cond:

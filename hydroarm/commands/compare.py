@@ -46,7 +46,8 @@ def run(args) -> int:
     names = [c.strip() for c in args.controllers.split(",") if c.strip()]
     unknown = [n for n in names if n not in control.CONTROLLERS]
     if not names or unknown:
-        raise ScenarioError(f"--controllers: unknown {unknown or names!r}; valid: {', '.join(sorted(control.CONTROLLERS))}")
+        raise ScenarioError(f"--controllers: unknown {unknown or names!r}; "
+                            f"valid: {', '.join(sorted(control.CONTROLLERS))}")
     ov = overrides_from(args)
     sc = load_scenario(args.scenario, overrides=ov)  # validate once before starting anything
     for n in names:
@@ -56,7 +57,7 @@ def run(args) -> int:
     print(f"{sc.name}: running {', '.join(names)} ({sc.duration:g} s each) ...", flush=True)
     if args.jobs > 1 and len(jobs) > 1:
         with ProcessPoolExecutor(max_workers=min(args.jobs, len(jobs))) as pool:
-            done = list(pool.map(_one, *zip(*jobs)))
+            done = list(pool.map(_one, *zip(*jobs, strict=True)))
     else:
         done = [_one(*j) for j in jobs]
     results, metrics = {}, {}

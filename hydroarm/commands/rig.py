@@ -118,7 +118,7 @@ def _check(args) -> int:
         print(f"device {n.device}, timing {n.timing}")
         print(f"{'joint':<6}{'valve AO':<10}{'AO = offset + scale*u [V]':<30}{'clamp [V]':<16}{'encoder':<9}"
               f"{'counts/rev':>11}{'dir':>5}{'zero at [deg]':>15}")
-        for j, (v, e) in enumerate(zip(n.valves, n.encoders), start=1):
+        for j, (v, e) in enumerate(zip(n.valves, n.encoders, strict=True), start=1):
             print(f"{j:<6}{v.channel:<10}{f'{v.offset_v:+.3g} + {v.scale:.4g}*u':<30}"
                   f"{f'[{v.ao_min_v:g}, {v.ao_max_v:g}]':<16}{e.counter:<9}{e.counts_per_rev:>11}{e.direction:>5}"
                   f"{e.limit_angle_deg:>15.2f}")

@@ -46,6 +46,7 @@ def run(args) -> int:
         res.to_mat(out / "result.mat")
     m = res.metrics()
     rm = ", ".join(f"{x:.3f}" for x in m["rmse_deg"])
-    print(f"{sc.name} [{res.meta['controller']}]: RMSE per joint {rm} [deg], wall time {res.meta['wall_time_s']:.2f} [s]")
+    print(f"{sc.name} [{res.meta['controller']}]: RMSE per joint {rm} [deg], "
+          f"wall time {res.meta['wall_time_s']:.2f} [s]")
     print(f"result written to {out}")
     return 0

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import dataclasses
 import ipaddress
+import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -31,11 +32,6 @@ import numpy as np
 
 from hydroarm.errors import ParameterError, ScenarioError
 from hydroarm.schema import apply_overrides, build, field
-
-try:
-    import tomllib
-except ModuleNotFoundError:  # Python 3.10
-    import tomli as tomllib
 
 __all__ = ["CONFIG_DIR", "EncoderChannel", "LogSection", "NidaqSection", "PressureChannel", "RigConfig",
            "SafetySection", "SimSection", "UdpSection", "ValveChannel", "builtin_rig_configs", "load_rig_config"]
@@ -217,7 +213,7 @@ class SafetySection:
     late_periods: int = field(20, ge=1, doc="stop after this many consecutive late computes")
 
     def __post_init__(self) -> None:
-        for i, (lo, hi) in enumerate(zip(self.soft_lower_deg, self.soft_upper_deg)):
+        for i, (lo, hi) in enumerate(zip(self.soft_lower_deg, self.soft_upper_deg, strict=True)):
             if not lo < hi:
                 raise ScenarioError(f"safety: joint {i + 1} soft_lower_deg = {lo:g} is not below "
                                     f"soft_upper_deg = {hi:g} [deg]")

@@ -374,7 +374,7 @@ def run_loop(rig, controller, reference, *, rate_hz: float = 1000.0, duration: f
             status, reason = "fault", f"rig: {exc} at t = {k * T:.3f} [s]"
         except HydroarmError as exc:  # a non-finite command, a bad measurement
             status, reason = "fault", f"{type(exc).__name__}: {exc} at t = {k * T:.3f} [s]"
-        except BaseException as exc:
+        except BaseException as exc:  # noqa: BLE001 - logged, the rig made safe, then re-raised
             status, reason = "error", f"{type(exc).__name__}: {exc} at t = {k * T:.3f} [s]"
             pending_exc = exc
         finally:

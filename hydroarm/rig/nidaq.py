@@ -113,7 +113,7 @@ class NidaqRig(Rig):
 
     def pressures(self, volts) -> np.ndarray:
         """Chamber pressures [Pa] for the six AI voltages."""
-        return np.array([pc.to_pa(v) for pc, v in zip(self.section.pressures, volts)])
+        return np.array([pc.to_pa(v) for pc, v in zip(self.section.pressures, volts, strict=True)])
 
     # ---- tasks --------------------------------------------------------------------------------
     def open(self) -> None:

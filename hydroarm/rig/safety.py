@@ -116,11 +116,11 @@ class SafetyMonitor:
         """The first breached limit for this sample, or None (plain floats: ~3 [us])."""
         deg = math.degrees
         ql, vl, dl = q.tolist(), qd.tolist(), q_d.tolist()
-        el = [a - b for a, b in zip(ql, dl)]
+        el = [a - b for a, b in zip(ql, dl, strict=True)]
         lo, hi = self._lo_now, self._hi_now
         if lo is None:  # first sample: a joint outside its soft range may come back in from there
-            lo = self._lo_now = [min(a, b - START_MARGIN) for a, b in zip(self._lo, ql)]
-            hi = self._hi_now = [max(a, b + START_MARGIN) for a, b in zip(self._hi, ql)]
+            lo = self._lo_now = [min(a, b - START_MARGIN) for a, b in zip(self._lo, ql, strict=True)]
+            hi = self._hi_now = [max(a, b + START_MARGIN) for a, b in zip(self._hi, ql, strict=True)]
         for j in range(3):
             x = ql[j]
             if x < lo[j]:
@@ -152,7 +152,7 @@ class SafetyMonitor:
         lim, du = self.limits.voltage_limit, self._du
         out = []
         clamped = slewed = False
-        for x, x0 in zip(u.tolist(), self._u_prev):
+        for x, x0 in zip(u.tolist(), self._u_prev, strict=True):
             if x > lim:
                 x, clamped = lim, True
             elif x < -lim:

@@ -43,14 +43,14 @@ def pack_model(model) -> np.ndarray:
             raise ValueError(f"compiled dynamics support revolute joints only, joint {i + 1} is {kind}")
         pl = model.jointPlacements[i + 1]
         inert = model.inertias[i + 1]
-        I = inert.inertia
+        Ic = inert.inertia  # rotational inertia about the centre of mass
         b = i * NB
         out[b:b + 9] = pl.rotation.reshape(-1)
         out[b + 9:b + 12] = pl.translation
         out[b + 12:b + 15] = axis / np.linalg.norm(axis)
         out[b + 15] = inert.mass
         out[b + 16:b + 19] = inert.lever
-        out[b + 19:b + 25] = [I[0, 0], I[0, 1], I[0, 2], I[1, 1], I[1, 2], I[2, 2]]
+        out[b + 19:b + 25] = [Ic[0, 0], Ic[0, 1], Ic[0, 2], Ic[1, 1], Ic[1, 2], Ic[2, 2]]
     out[3 * NB:3 * NB + 3] = model.gravity.linear
     return out
 
@@ -149,7 +149,8 @@ def _rnea(body, q, v, a, gravity, tau, Rs, f):
         # f = I a + v ×* (I v); I (lin, ang) = (m (lin − c×ang), Ic ang + m c × (lin − c×ang))
         m = body[b + 15]
         cx, cy, cz = body[b + 16], body[b + 17], body[b + 18]
-        Ixx, Ixy, Ixz, Iyy, Iyz, Izz = body[b + 19], body[b + 20], body[b + 21], body[b + 22], body[b + 23], body[b + 24]
+        Ixx, Ixy, Ixz = body[b + 19], body[b + 20], body[b + 21]
+        Iyy, Iyz, Izz = body[b + 22], body[b + 23], body[b + 24]
         k0, k1, k2 = _cross(cx, cy, cz, dw0, dw1, dw2)
         fa0, fa1, fa2 = m * (dl0 - k0), m * (dl1 - k1), m * (dl2 - k2)
         k0, k1, k2 = _cross(cx, cy, cz, fa0, fa1, fa2)
@@ -209,7 +210,8 @@ def _mass_column(body, j, Rs, col, f):
             dw0, dw1, dw2 = ax0, ax1, ax2
         m = body[b + 15]
         cx, cy, cz = body[b + 16], body[b + 17], body[b + 18]
-        Ixx, Ixy, Ixz, Iyy, Iyz, Izz = body[b + 19], body[b + 20], body[b + 21], body[b + 22], body[b + 23], body[b + 24]
+        Ixx, Ixy, Ixz = body[b + 19], body[b + 20], body[b + 21]
+        Iyy, Iyz, Izz = body[b + 22], body[b + 23], body[b + 24]
         k0, k1, k2 = _cross(cx, cy, cz, dw0, dw1, dw2)
         fa0, fa1, fa2 = m * (dl0 - k0), m * (dl1 - k1), m * (dl2 - k2)
         k0, k1, k2 = _cross(cx, cy, cz, fa0, fa1, fa2)
@@ -238,7 +240,6 @@ def forward_dynamics_ws(body, q, v, tau, qdd, ws):
     M = ws[45:54].reshape((3, 3))
     nle = ws[54:57]
     col = ws[57:60]
-    e = ws[60:63]
     zero = ws[63:66]
     zero[:] = 0.0
     _rnea(body, q, v, zero, True, nle, Rs, f)  # also leaves the rotations of q in Rs

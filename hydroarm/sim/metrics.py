@@ -65,7 +65,7 @@ def compute_metrics(result) -> dict:
     change = np.nonzero(np.diff(pay) != 0)[0] + 1
     bounds = [0, *change.tolist(), len(t)]
     segments = []
-    for a, b in zip(bounds[:-1], bounds[1:]):
+    for a, b in zip(bounds[:-1], bounds[1:], strict=True):
         if b <= a:
             continue
         seg = {
@@ -108,7 +108,8 @@ def metrics_table(metrics: dict[str, dict]) -> str:
         head = " | ".join(f"{s['t_start_s']:g}–{s['t_end_s']:.3g} s, {s['payload_kg']:g} kg" for s in segs)
         lines += ["", "Overall RMSE [deg] per payload segment, and peak error [deg] / recovery time [s] after "
                       "each change (rec.: time for the error's 50 ms moving RMS to halve from its peak; nan: "
-                      "not within the segment, the load keeps the error up):", "", f"| controller | {head} |", "|---|" + "---|" * len(segs)]
+                      "not within the segment, the load keeps the error up):", "",
+                  f"| controller | {head} |", "|---|" + "---|" * len(segs)]
         for name, m in metrics.items():
             cells = []
             for s in m["segments"]:

@@ -34,8 +34,8 @@ SERIES = {
     "tau": (3, "N*m", "actuator joint torques"),
     "d_hat": (3, "N*m", "estimated load torque (observer)"),
     "tau_load": (3, "N*m", "true load torque d (Eq. 2): nominal-model torque minus hydraulic torque J_a x3"),
-    "K1": (3, "1/s", "outer-loop gain K1 (fuzzy or fixed)"),
-    "Km": (3, "1/s", "adaptive gain boost Km (FLS 2)"),
+    "K1": (3, "N*m*s/rad", "outer-loop gain K1 (fuzzy or fixed), Eq. 21: multiplies s1 in a joint torque"),
+    "Km": (3, "N*m*s/rad", "adaptive gain boost Km (FLS 2), added to K1 (Eq. 35)"),
     "s1": (3, "rad/s", "outer sliding variable"),
     "s2": (3, "N or N*m", "inner sliding variable"),
     "saturated": (3, "-", "valve command saturated (0/1)"),
@@ -71,13 +71,11 @@ class Result:
     @property
     def scenario(self):
         """The :class:`~hydroarm.sim.scenario.Scenario` this result came from."""
+        import tomllib
+
         from hydroarm.schema import build
         from hydroarm.sim.scenario import Scenario
 
-        try:
-            import tomllib
-        except ModuleNotFoundError:
-            import tomli as tomllib
         return build(Scenario, tomllib.loads(self.scenario_toml))
 
     def metrics(self) -> dict:

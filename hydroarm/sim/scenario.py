@@ -9,18 +9,15 @@ task-space reference). ``Scenario.to_toml()`` writes back the exact scenario a r
 
 from __future__ import annotations
 
+import itertools
 import math
+import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from hydroarm.errors import ScenarioError
 from hydroarm.schema import apply_overrides, build, field, to_dict
-
-try:
-    import tomllib
-except ModuleNotFoundError:  # Python 3.10
-    import tomli as tomllib
 
 __all__ = ["ArmSection", "ControllerSection", "InitialState", "PayloadSchedule", "PlantSection", "ReferenceSection",
            "Scenario", "SensorSection", "builtin_scenarios", "load_scenario"]
@@ -76,7 +73,7 @@ class PayloadSchedule:
     def mass_at(self, t: float) -> float:
         """Payload [kg] at time t [s]."""
         m = self.masses[0]
-        for ti, mi in zip(self.times, self.masses):
+        for ti, mi in zip(self.times, self.masses, strict=True):
             if t >= ti:
                 m = mi
         return m
@@ -107,7 +104,7 @@ class ReferenceSection:
             for i, tgt in enumerate(self.step_targets_deg):
                 if len(tgt) != 3:
                     raise ScenarioError(f"reference.step_targets_deg[{i}]: expected 3 angles, got {list(tgt)!r}")
-            if any(b <= a for a, b in zip(self.step_times, self.step_times[1:])):
+            if any(b <= a for a, b in itertools.pairwise(self.step_times)):
                 raise ScenarioError(f"reference.step_times out of order: {list(self.step_times)!r}")
 
 
@@ -279,7 +276,7 @@ def _check_task_reachable(sc: Scenario) -> None:
     t = np.linspace(0.0, min(sc.duration, sc.reference.period), 97)
     p, _, _ = task_path(sc.reference, t)
     q = np.asarray(sc.initial.q, float)
-    for ti, pi in zip(t, p):
+    for ti, pi in zip(t, p, strict=True):
         try:
             q = arm.ik(pi, q0=q)
         except ReachabilityError as exc:

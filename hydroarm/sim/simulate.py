@@ -53,8 +53,8 @@ def _scale_masses(arm, factor: float) -> None:
     if factor == 1.0:
         return
     for i in range(1, arm.model.njoints):
-        I = arm.model.inertias[i] if i != arm._payload_joint else arm._base_inertia
-        scaled = pin.Inertia(I.mass * factor, I.lever, I.inertia * factor)
+        inertia = arm.model.inertias[i] if i != arm._payload_joint else arm._base_inertia
+        scaled = pin.Inertia(inertia.mass * factor, inertia.lever, inertia.inertia * factor)
         if i == arm._payload_joint:
             arm._base_inertia = scaled
         else:
@@ -128,7 +128,7 @@ def simulate(scenario, progress: bool = True, viz=False, controller=None, contro
     log = {k: np.zeros((N,) if c == 0 else (N, c)) for k, (c, _, _) in SERIES.items()}
     log["t"][:] = t
     log["q_d"][:], log["qd_d"][:], log["qdd_d"][:] = q_d, qd_d, qdd_d
-    pay_times = list(zip(sc.payload.times, sc.payload.masses))
+    pay_times = list(zip(sc.payload.times, sc.payload.masses, strict=True))
     next_pay = 1
     ctrl.reset()
     sensors.reset(x[0:3])

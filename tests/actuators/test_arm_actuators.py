@@ -20,7 +20,8 @@ AREAS = np.array([[D, D], [D, D], [A1, A2]])
 
 def _regular_states(acts, rng, n):
     """States where the plant and the controller's model coincide: every metering edge has
-    |ΔP| > p_t (the printed law holds exactly there), the chambers are above the cavitation band and below the relief."""
+    |ΔP| > p_t (the printed law holds exactly there), the chambers are above the cavitation band and below the
+    relief."""
     lim = acts.joint_limits
     pt = 5e5
     lo, hi = PR + 1.2 * pt, PS - 1.2 * pt
@@ -50,7 +51,7 @@ def test_force_rate_by_finite_differences_in_time(acts, rng):
     for q, qd, p, u in _regular_states(acts, rng, 50):
         x = np.concatenate([q, p])
 
-        def f(s):
+        def f(s, qd=qd, u=u):
             return np.concatenate([qd, acts.pressure_derivatives(s[:3], qd, s[3:], u)])
 
         xp, xm = rk4_step(f, x, h), rk4_step(f, x, -h)
@@ -148,7 +149,8 @@ def test_reduced_bulk_modulus_scales_every_pressure_rate(acts, rng):
 
 
 def test_replace_routes_component_fields_and_rejects_ambiguous_names(acts):
-    m = acts.replace(valve_3__flow_gain=4e-8, supply_pressure=120e5, relief=acts.relief.replace(cracking_pressure=130e5))
+    m = acts.replace(valve_3__flow_gain=4e-8, supply_pressure=120e5,
+                     relief=acts.relief.replace(cracking_pressure=130e5))
     assert m.valve_3.flow_gain == 4e-8 and m.valve_1.flow_gain == 2.16e-8
     assert m.supply.supply_pressure == 120e5
     assert m.packed_params is not acts.packed_params

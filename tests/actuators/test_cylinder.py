@@ -96,7 +96,7 @@ def test_volume_balance_integral_of_net_flow_equals_dv_plus_v_over_beta_dp(acts)
         ps[k + 1] = p[4:]
     assert ps.min() > 5e5 and ps.max() < PS  # away from the floor and the relief
     qa = np.array([q3(t)[0] for t in ts])
-    us = np.array([u3(t, pc) for t, pc in zip(ts, ps[:, 0])])
+    us = np.array([u3(t, pc) for t, pc in zip(ts, ps[:, 0], strict=True)])
     y = lk.position(qa)
     v1 = cyl.dead_volume_1 + A1 * y
     v2 = cyl.dead_volume_2 + A2 * (cyl.stroke - y)

@@ -88,7 +88,7 @@ def test_blocked_cylinder_at_its_stop_settles_without_chatter():
         p = np.array([51e5, 51e5, 51e5, 51e5, 40e5, 60e5])
         hist = [p[4:].copy()]
         for _ in range(3000):
-            p = rk4_step(lambda x: ACTS.pressure_derivatives(q, qd, x, u), p, DT)
+            p = rk4_step(lambda x, u=u: ACTS.pressure_derivatives(q, qd, x, u), p, DT)
             hist.append(p[4:].copy())
         h = np.array(hist)
         d = np.diff(h, axis=0)

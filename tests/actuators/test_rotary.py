@@ -58,7 +58,8 @@ def test_steady_velocity_matches_closed_form_load_flow_within_one_percent(acts, 
         if k >= 6000:
             speeds.append(x[1])
     v_sim = float(np.mean(speeds))
-    v_ref = _steady_velocity(u, load, j1.viscous_friction, j1.coulomb_friction, j1.coulomb_velocity, j1.internal_leakage)
+    v_ref = _steady_velocity(u, load, j1.viscous_friction, j1.coulomb_friction, j1.coulomb_velocity,
+                             j1.internal_leakage)
     assert j1.lower_limit < x[0] < j1.upper_limit
     assert abs(v_sim - v_ref) <= 0.01 * abs(v_ref), (v_sim, v_ref)
 

@@ -103,7 +103,7 @@ def ideal_torque(ctrl, arm, acts, T: float, dt: float = 1e-3, substeps: int = 4,
         tau = np.clip(ja * np.asarray(cmd.diagnostics.x3d), -lim, lim)
         x = np.concatenate([q, qd])
         for _ in range(substeps):
-            x = _rk4(lambda x: np.concatenate([x[3:], arm.forward_dynamics(x[:3], x[3:], tau)]), x, h)
+            x = _rk4(lambda x, tau=tau: np.concatenate([x[3:], arm.forward_dynamics(x[:3], x[3:], tau)]), x, h)
         q, qd = x[:3], x[3:]
     return log
 
@@ -133,7 +133,7 @@ def ideal_actuator(ctrl, arm, acts, T: float, dt: float = 1e-3, substeps: int = 
         u = np.asarray(cmd.u)
         x = np.concatenate([q, qd, x3])
         for _ in range(substeps):
-            x = _rk4(lambda x: f(x, u), x, h)
+            x = _rk4(lambda x, u=u: f(x, u), x, h)
         q, qd, x3 = x[0:3], x[3:6], x[6:9]
     return log
 

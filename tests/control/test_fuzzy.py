@@ -18,11 +18,11 @@ breakpoints, 2 + 5 n + 9 n² for n output sets.
 from __future__ import annotations
 
 import math
+import tomllib
 from pathlib import Path
 
 import numpy as np
 import pytest
-import tomllib
 from hydroarm.control import FuzzySystem, JointFuzzySystems, load_fls1, load_fls2
 from hydroarm.control.fuzzy import FLS1_PATH, FLS2_PATH
 from hypothesis import given, settings
@@ -338,7 +338,8 @@ def _mutate(tmp_path: Path, old: str, new: str, source: Path = FLS1_PATH) -> Pat
      'labels = ["NB", "NM", "NS", "Z", "PS", "PM", "PB"]\nunivers = [-0.1, 0.1]',
      r"\[input1\] has unknown keys \['univers'\]"),
     ('labels = ["NB", "NM", "NS", "Z", "PS", "PM", "PB"]\nuniverse = [-0.5, 0.5]',
-     'labels = ["NB", "NM", "NS", "Z", "PS", "PM", "NB"]\nuniverse = [-0.5, 0.5]', r"\[input2\]\.labels has duplicates"),
+     'labels = ["NB", "NM", "NS", "Z", "PS", "PM", "NB"]\nuniverse = [-0.5, 0.5]',
+     r"\[input2\]\.labels has duplicates"),
     ('[joints.3.output]', '[joints.4.output]', r"\[joints\] has entries \['4'\] but the arm has joints 1\.\.3"),
     ('[joints.3.output]\nuniverse = [5.0, 50.0]', '[joints.3.output]\nuniverse = [5.0, "fifty"]',
      r"\[output \(joint 3\)\]\.universe must be a pair"),
@@ -358,7 +359,8 @@ def test_invalid_files_raise_parameter_error_naming_file_and_field(tmp_path, old
 
 def test_single_system_loader_validates_too(tmp_path):
     p = _mutate(tmp_path, 'universe = [20.0, 200.0]', 'universe = [20.0, 200.0]\n'
-                'triangles = [[20, 20, 50], [20, 50, 80], [50, 80, 110], [80, 110, 140], [110, 140, 170], [140, 170, 200]]')
+                'triangles = [[20, 20, 50], [20, 50, 80], [50, 80, 110], [80, 110, 140], [110, 140, 170], '
+                '[140, 170, 200]]')
     with pytest.raises(ParameterError, match=r"user_fls\.toml: \[output\]\.triangles must have 7 rows"):
         FuzzySystem.from_toml(p)
     with pytest.raises(ParameterError, match="no such fuzzy-system file"):

@@ -21,6 +21,8 @@ DT = 1e-3  # [s] control period
 H = 1e-4  # [s] plant step
 G_ACC = 9.81
 Q0 = np.array([0.1, 0.6, 0.8])  # the paper's initial state [rad]
+QD0 = np.zeros(3)  # [rad/s] starting at rest
+STEPS = round(DT / H)  # plant steps per control period
 
 
 @pytest.fixture(scope="module")
@@ -29,7 +31,7 @@ def model():
     return load_arm()
 
 
-def rk4_period(plant, q, qd, tau, d, steps=round(DT / H), hook=None):
+def rk4_period(plant, q, qd, tau, d, steps=STEPS, hook=None):
     """Advance the plant one control period with τ, d held; ``hook(q, qd)`` at every RK stage."""
     def f(q, qd):
         if hook is not None:
@@ -46,7 +48,7 @@ def rk4_period(plant, q, qd, tau, d, steps=round(DT / H), hook=None):
     return q, qd
 
 
-def run(plant, observer, torque, d_of_t, T, q0=Q0, qd0=np.zeros(3), before_period=None):
+def run(plant, observer, torque, d_of_t, T, q0=Q0, qd0=QD0, before_period=None):
     """Closed loop; returns times, q, qd, d̂ and d at every sample."""
     q, qd = q0.copy(), qd0.copy()
     observer.reset(q, qd)
@@ -199,7 +201,7 @@ def test_constant_torque_on_a_moving_arm_matches_the_linear_error_dynamics(model
     for k in range(1, 2001):
         # integrate plant and error ODE together with the same RK4 steps
         for _ in range(round(DT / H)):
-            def f(q, qd, e):
+            def f(q, qd, e, tau=tau):
                 L = alpha * X @ np.linalg.inv(model.mass_matrix(q))
                 return qd, model.forward_dynamics(q, qd, tau + d), -L @ e
 

@@ -65,7 +65,7 @@ def test_limits_validate():
 def test_a_start_outside_the_soft_limits_may_only_come_back_in():
     mon = SafetyMonitor(LIM, 1e-3)  # joint 1 soft limit 115 deg; the bench starts at its 120 deg end stop
     def at(deg1):
-        m = _m(q=(math.radians(deg1), 0.5, 0.7))  # noqa: B023
+        m = _m(q=(math.radians(deg1), 0.5, 0.7))
         return mon.check_measurement(m.q, m.qd, m.p, m.q)
     assert at(120.0) is None and at(120.9) is None  # 1 deg of slack at the start
     assert at(118.0) is None and at(116.0) is None  # coming back in ...

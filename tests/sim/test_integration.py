@@ -112,8 +112,9 @@ def test_rigid_arm_conserves_energy():
     assert abs(energy(q, v) - e0) / abs(e0) <= 1e-6
 
 
-def test_compiled_torques_equal_numpy_reference(plant, rng=np.random.default_rng(3)):
+def test_compiled_torques_equal_numpy_reference(plant):
     """Actuator, friction and end-stop torques: numba kernel vs the numpy reference, incl. past the stops."""
+    rng = np.random.default_rng(3)
     lo, hi = plant.arm.lower_limits, plant.arm.upper_limits
     for _ in range(200):
         x = np.zeros(plant.n)

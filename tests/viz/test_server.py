@@ -94,5 +94,6 @@ def test_decode_static_html_reads_commands_in_order():
 
     cmds = [{"type": "set_property", "path": "/meshcat/x", "property": "visible", "value": k % 2 == 0}
             for k in range(3)]
-    html = "".join(f'fetch("data:application/octet-binary;base64,{base64.b64encode(umsgpack.packb(c)).decode()}")' for c in cmds)
+    html = "".join(f'fetch("data:application/octet-binary;base64,{base64.b64encode(umsgpack.packb(c)).decode()}")'
+                   for c in cmds)
     assert decode_static_html(html) == cmds
