@@ -22,3 +22,8 @@ def __getattr__(name: str):
 
         return getattr(importlib.import_module(_LAZY[name]), name)
     raise AttributeError(f"module 'hydroarm' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    """The module's names, the lazy ones included (``dir(hydroarm)``, tab completion)."""
+    return sorted(set(globals()) | set(_LAZY))

@@ -130,6 +130,7 @@ class _SlowView:
         pass
 
 
+@pytest.mark.wallclock
 def test_a_slow_live_view_never_delays_the_loop(exp):
     view = _SlowView()
     feed = LiveFeed(None, max_fps=60.0, view_factory=lambda arm: view)

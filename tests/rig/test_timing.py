@@ -8,6 +8,7 @@ import pytest
 from hydroarm.rig import Pacer, timing_summary
 
 
+@pytest.mark.wallclock
 def test_absolute_deadlines_do_not_drift():
     p = Pacer(1e-3)
     t0 = p.start(lead=1e-3)

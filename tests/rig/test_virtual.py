@@ -42,6 +42,7 @@ def _counters(text: str) -> dict:
     return {k: float(v) for k, v in re.findall(r"(\w+) (-?[\d.]+)", line.split("): ", 1)[1])}
 
 
+@pytest.mark.wallclock
 def test_loop_over_loopback_tracks_and_reports_timing(exp, tmp_path):
     with VirtualRigProcess(duration=40) as vr:
         rig, rep = _run(exp, vr.port, 3.0, tmp_path)

@@ -177,6 +177,7 @@ def test_traces_are_bounded(paper_arm):
     assert "/meshcat/hydroarm/trace/actual/c0" not in chunks  # the oldest were deleted
 
 
+@pytest.mark.wallclock
 def test_frames_are_decimated_to_max_fps_of_wall_time(paper_arm):
     with LiveView(paper_arm, port=free_port(), max_fps=20.0, realtime=False) as view:
         start = time.perf_counter()
@@ -190,6 +191,7 @@ def test_frames_are_decimated_to_max_fps_of_wall_time(paper_arm):
         assert 2 <= view.frames_drawn <= elapsed * 20.0 + 1, (view.frames_drawn, elapsed)
 
 
+@pytest.mark.wallclock
 def test_realtime_paces_simulated_time_to_wall_time(paper_arm):
     with LiveView(paper_arm, port=free_port(), realtime=True) as view:
         start = time.perf_counter()
@@ -201,6 +203,7 @@ def test_realtime_paces_simulated_time_to_wall_time(paper_arm):
         assert 0.5 * 60 * 0.5 <= view.frames_drawn <= 0.5 * 60 + 2, view.frames_drawn
 
 
+@pytest.mark.wallclock
 def test_update_is_cheap_between_frames(paper_arm):
     with LiveView(paper_arm, port=free_port(), realtime=False) as view:
         q = sine_q(0.0)
