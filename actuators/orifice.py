@@ -13,7 +13,7 @@ printed law exactly for |ΔP| ≥ p_t (the transition pressure) and uses an odd 
 g matches sqrt at s = 1 in value, first and second derivative (C²), is odd (a reversed pressure
 drop reverses the flow, as a real orifice does) and strictly increasing, with slope
 45/32 / sqrt(p_t) at zero. Because the printed law is used unchanged above p_t, the regularised
-law equals it to rounding error there (the issue asks for 1e-6 relative above 10 p_t).
+law equals it to rounding error there (tested to 1e-6 relative above 10 p_t).
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Cost of one evaluation of all three actuators' pressure derivatives (issue 3, Must show 3).
+"""Cost of one evaluation of all three actuators' pressure derivatives.
 
 ``actuators.eval_us`` is the median time [µs] of one call of the compiled kernel
 ``hydroarm.actuators.kernel.pressure_rates`` from Python with preallocated arrays (medians of

@@ -17,7 +17,7 @@ compiles the numba kernels; ``..._p99_us`` is the 99th percentile.
   ``update`` (Command and Diagnostics included, Measurement and Reference built beforehand), over
   20,000 consecutive samples of the Sec. 4 sine reference with a tracking error of a few mrad,
   velocities near the reference's and chamber pressures near the holding pressures plus 0.2 [bar]
-  noise (seeded), so the law runs unsaturated as in tracking. Target (issue 4) for AFBSMC:
+  noise (seeded), so the law runs unsaturated as in tracking. Target for AFBSMC:
   median ≤ 50 [us], p99 ≤ 200 [us].
 """
 

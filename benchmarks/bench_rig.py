@@ -3,7 +3,7 @@
 ``hydroarm rig virtual`` runs the plant of ``paper-exp-sine-noload`` (Sec. 5 Case 1) in a
 subprocess; this process runs :func:`hydroarm.rig.run_loop` on a :class:`~hydroarm.rig.UdpRig`
 with the scenario's controller (FBSMC, experiment gains) for 20 [s] at 1 [kHz], logging to a
-temporary folder as a real run does. Figures (issue 8 targets on the shared 2-core machine:
+temporary folder as a real run does. Figures (targets on the shared 2-core machine:
 compute p99 ≤ 200 [us], missed deadlines ≤ 0.5 [%]):
 
 - ``rig.virtual.compute_p50_us`` / ``_p99_us`` / ``_max_us``: controller update + safety monitor;

@@ -1,4 +1,4 @@
-"""The controller interface shared by the simulator and the rig loop (issue 4).
+"""The controller interface shared by the simulator and the rig loop.
 
 A :class:`Controller` turns a :class:`Measurement` and a :class:`Reference` into a
 :class:`Command` once per control period ``dt``. The three records are frozen dataclasses whose

@@ -1,4 +1,4 @@
-"""Issue 6: every built-in scenario runs with every controller; compare writes figures and metrics;
+"""Every built-in scenario runs with every controller; compare writes figures and metrics;
 AFBSMC beats BSMC on the payload cases."""
 
 from __future__ import annotations
@@ -43,7 +43,7 @@ def test_every_scenario_runs_with_every_controller(all_runs):
 
 @pytest.mark.parametrize("scenario", ["paper-sim-sine", "paper-sim-sawtooth"])
 def test_afbsmc_beats_bsmc_with_the_payload_schedule(scenario):
-    """Issue 6 Must show 3, over the full 20 s with the 5 → 20 → 5 → 0 kg schedule."""
+    """AFBSMC tracks better than BSMC over the full 20 s with the 5 → 20 → 5 → 0 kg schedule."""
     with ProcessPoolExecutor(max_workers=2) as pool:
         runs = {c: r for _, c, _, _, _, _, r in pool.map(_run, [scenario] * 2, ["bsmc", "afbsmc"], [20.0] * 2)}
     assert runs["afbsmc"] < runs["bsmc"], {k: np.degrees(v) for k, v in runs.items()}

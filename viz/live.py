@@ -37,7 +37,7 @@ __all__ = ["LiveView"]
 
 _log = logging.getLogger("hydroarm.viz")
 
-_MAX_FPS = 60.0  # [1/s] upper bound on the frame rate (issue 7)
+_MAX_FPS = 60.0  # [1/s] upper bound on the frame rate
 _LAG_RESET = 0.25  # [s] a simulation this far behind wall time is re-synchronised, not chased
 _SLEEP_MIN = 0.002  # [s] shorter leads than this are not worth a sleep call
 _TRACE_PERIOD = 1.0 / 15.0  # [s] of wall time between trace uploads (their points come every frame)

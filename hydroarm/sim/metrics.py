@@ -1,4 +1,4 @@
-"""Metrics of a run (issue 6): tracking errors overall and per payload segment, effort, chattering.
+"""Metrics of a run: tracking errors overall and per payload segment, effort, chattering.
 
 All errors are e = q − q_d [rad] (reported also in deg for reading). Per joint and overall RMSE
 and max |e| over the whole run and over each payload segment; peak error and recovery time after

@@ -1,4 +1,4 @@
-"""Each controller closes the loop (issue 4, Must show 3 and 4): behaviour checks, not trajectories.
+"""Each controller closes the loop: behaviour checks, not trajectories.
 
 From the paper's initial state q(0) = [0.1, 0.6, 0.8] [rad] at rest to the Sec. 4 sine
 reference, whose start q_d(0) = [−60, 20, 30]° is far from q(0): there is a reaching phase.

@@ -143,7 +143,7 @@ def test_printed_variant_fails_to_track_on_a_moving_arm_where_the_corrected_one_
     assert errors["printed"] > 0.5 * np.abs(d).max(), errors
 
 
-# ---- Must show 2a: a constant external torque, estimated at the rate α implies -------------------
+# ---- a constant external torque, estimated at the rate α implies -------------------
 
 
 @pytest.mark.parametrize("method", ["exact", "implicit"])
@@ -222,7 +222,7 @@ def test_constant_torque_on_a_moving_arm_matches_the_linear_error_dynamics(model
     assert np.abs(e).max() < 1e-4 * np.abs(d).max()
 
 
-# ---- Must show 2b: a payload step is estimated as its gravity torque -----------------------------------
+# ---- a payload step is estimated as its gravity torque -----------------------------------
 
 
 def test_payload_step_is_estimated_as_the_payload_gravity_torque(model):
