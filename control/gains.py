@@ -32,14 +32,13 @@ listing the valid ones; every value is validated and a bad one is named with its
 
 from __future__ import annotations
 
-import dataclasses
 import math
-import numbers
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import Any
 
-from hydroarm.errors import ParameterError
+from hydroarm.errors import ParameterError, ScenarioError
+from hydroarm.schema import build, field, to_dict, validate
 
 __all__ = ["CROSS_TERMS", "GAIN_KEYS", "GAIN_PRESETS", "Gains", "inner_loop_spectral_radius"]
 
@@ -48,75 +47,53 @@ Vec3 = tuple[float, float, float]
 #: Choices of the cross term of Eq. 29 (see :mod:`hydroarm.control.bsmc`).
 CROSS_TERMS = ("corrected", "printed")
 
-# field name -> (dict key, unit, lower bound, lower bound inclusive?, is a per-joint vector)
-_SPEC: dict[str, tuple[str, str, float, bool, bool]] = {
-    "lambda_": ("lambda", "1/s", 0.0, False, True),
-    "K1": ("K1", "N·m·s/rad", 0.0, False, True),
-    "eta": ("eta", "N·m", 0.0, True, True),
-    "eta_ratio": ("eta_ratio", "s/rad", 0.0, True, False),
-    "phi1": ("phi1", "rad/s", 0.0, True, True),
-    "K2": ("K2", "1/s", 0.0, False, True),
-    "Gamma": ("Gamma", "1/s²", 0.0, True, True),
-    "eta2": ("eta2", "N·m/s, N·m/s, N/s", 0.0, True, True),
-    "phi2": ("phi2", "N·m, N·m, N", 0.0, True, True),
-    "xd_cutoff_hz": ("xd_cutoff_hz", "Hz", 0.0, False, False),
-    "alpha": ("alpha", "kg·m²/s", 0.0, False, False),
-    "d_hat_feedforward": ("d_hat_feedforward", "-", 0.0, True, False),
-    "kp": ("kp", "V/rad", 0.0, True, True),
-    "ki": ("ki", "V/(rad·s)", 0.0, True, True),
-    "kd": ("kd", "V·s/rad", 0.0, True, True),
-}
-_KEY_TO_FIELD = {spec[0]: name for name, spec in _SPEC.items()}
-_KEY_TO_FIELD["cross_term"] = "cross_term"
-
-#: The keys accepted by :meth:`Gains.preset` / :meth:`Gains.override` (and scenario files).
-GAIN_KEYS: tuple[str, ...] = tuple(sorted(_KEY_TO_FIELD))
+# The inner-loop gains act on x3: a torque for the rotary joints 1–2, a force for the cylinder of joint 3.
+_X3_RATE = ("N·m/s", "N·m/s", "N/s")
+_X3 = ("N·m", "N·m", "N")
 
 
 @dataclass(frozen=True)
 class Gains:
-    """All controller gains, SI units, validated on construction.
+    """All controller gains, SI units, validated on construction (by :func:`hydroarm.schema.validate`).
 
-    The dict key of each field is its name, except ``lambda_`` whose key is ``"lambda"``.
+    The dict key of each field is its name, except ``lambda_`` whose key is ``"lambda"``. Per-joint
+    gains accept one number for the three joints. A bad value raises
+    :class:`~hydroarm.errors.ParameterError` naming the gain, the joint, the bound and the unit.
     """
 
     # --- outer loop, Eq. 17–21 (BSMC / FBSMC / AFBSMC)
-    lambda_: Vec3  # [1/s] sliding surface s1 = ė + λ e (Eq. 17), > 0
-    K1: Vec3  # [N·m·s/rad] fixed outer gain of the plain BSMC (FBSMC/AFBSMC take K1 from FLS 1), > 0
-    eta: Vec3  # [N·m] fixed robust gain η of the plain BSMC (FBSMC/AFBSMC: eta_ratio·K1), >= 0
-    eta_ratio: float  # [s/rad] η = eta_ratio·K1 for FBSMC/AFBSMC (paper: 1/1000), >= 0
-    phi1: Vec3  # [rad/s] boundary layer of sign(s1): sat(s1/φ1); 0 = sign() as printed, >= 0
+    lambda_: Vec3 = field(key="lambda", per_joint=True, gt=0.0, unit="1/s",
+                          doc="sliding surface s1 = ė + λ e (Eq. 17)")
+    K1: Vec3 = field(per_joint=True, gt=0.0, unit="N·m·s/rad",
+                     doc="fixed outer gain of the plain BSMC (FBSMC/AFBSMC take K1 from FLS 1), Eq. 21")
+    eta: Vec3 = field(per_joint=True, ge=0.0, unit="N·m",
+                      doc="fixed robust gain η of the plain BSMC (FBSMC/AFBSMC: eta_ratio·K1)")
+    eta_ratio: float = field(ge=0.0, unit="s/rad", doc="η = eta_ratio·K1 for FBSMC/AFBSMC (paper: 1/1000)")
+    phi1: Vec3 = field(per_joint=True, ge=0.0, unit="rad/s",
+                       doc="boundary layer of sign(s1): sat(s1/φ1); 0 = sign() as printed")
     # --- inner loop, Eq. 24–29
-    K2: Vec3  # [1/s] proportional gain on s2 = x3 − x3d, > 0
-    Gamma: Vec3  # [1/s²] gain of the integral υ2 = ∫ s2 dt, >= 0
-    eta2: Vec3  # [N·m/s, N·m/s, N/s] robust gain η2 on sign(s2), >= 0
-    phi2: Vec3  # [N·m, N·m, N] boundary layer of sign(s2): sat(s2/φ2); 0 = sign(), >= 0
-    xd_cutoff_hz: float  # [Hz] low-pass cutoff of the ẋ3d backward difference; inf = raw difference
-    cross_term: str = "corrected"  # Eq. 29 coupling: "corrected" (−J_a s1) or "printed" (−s1)
+    K2: Vec3 = field(per_joint=True, gt=0.0, unit="1/s", doc="proportional gain on s2 = x3 − x3d")
+    Gamma: Vec3 = field(per_joint=True, ge=0.0, unit="1/s²", doc="gain of the integral υ2 = ∫ s2 dt")
+    eta2: Vec3 = field(per_joint=True, ge=0.0, unit=_X3_RATE, doc="robust gain η2 on sign(s2)")
+    phi2: Vec3 = field(per_joint=True, ge=0.0, unit=_X3, doc="boundary layer of sign(s2): sat(s2/φ2); 0 = sign()")
+    xd_cutoff_hz: float = field(gt=0.0, inf_ok=True, unit="Hz",
+                                doc="low-pass cutoff of the ẋ3d backward difference; inf = raw difference")
+    cross_term: str = field("corrected", choices=CROSS_TERMS,
+                            doc='Eq. 29 coupling: "corrected" (−J_a s1) or "printed" (−s1)')
     # --- AFBSMC: disturbance observer (Sec. 3.3) and d̂ feed-forward
-    alpha: float = 30.0  # [kg·m²/s] observer gain α (error rates: eigenvalues of α X M⁻¹), > 0
-    d_hat_feedforward: float = 0.0  # [-] fraction of d̂ subtracted from τ_d, in [0, 1]
+    alpha: float = field(30.0, gt=0.0, unit="kg·m²/s",
+                         doc="observer gain α (error rates: eigenvalues of α X M⁻¹)")
+    d_hat_feedforward: float = field(0.0, ge=0.0, le=1.0, unit="-", doc="fraction of d̂ subtracted from τ_d")
     # --- joint PID baseline (valve voltage from the joint error)
-    kp: Vec3 = (30.0, 30.0, 20.0)  # [V/rad], >= 0
-    ki: Vec3 = (10.0, 10.0, 5.0)  # [V/(rad·s)], >= 0
-    kd: Vec3 = (0.0, 0.0, 0.0)  # [V·s/rad], >= 0
+    kp: Vec3 = field((30.0, 30.0, 20.0), per_joint=True, ge=0.0, unit="V/rad")
+    ki: Vec3 = field((10.0, 10.0, 5.0), per_joint=True, ge=0.0, unit="V/(rad·s)")
+    kd: Vec3 = field((0.0, 0.0, 0.0), per_joint=True, ge=0.0, unit="V·s/rad")
 
     def __post_init__(self) -> None:
-        for name, (key, unit, lo, inclusive, vector) in _SPEC.items():
-            value = getattr(self, name)
-            clean = _vector(key, value) if vector else _scalar(key, value)
-            for i, x in enumerate(clean if vector else (clean,)):
-                where = f"gains.{key}" + (f"[{i}] (joint {i + 1})" if vector else "")
-                ok = x >= lo if inclusive else x > lo
-                if not ok or (not math.isfinite(x) and not (name == "xd_cutoff_hz" and x == math.inf)):
-                    bound = f">= {lo:g}" if inclusive else f"> {lo:g}"
-                    extra = "" if name != "xd_cutoff_hz" else " (inf for the raw difference)"
-                    raise ParameterError(f"{where} must be finite and {bound} [{unit}]{extra}, got {x!r}")
-            object.__setattr__(self, name, clean)
-        if not self.d_hat_feedforward <= 1.0:
-            raise ParameterError(f"gains.d_hat_feedforward must be in [0, 1], got {self.d_hat_feedforward!r}")
-        if self.cross_term not in CROSS_TERMS:
-            raise ParameterError(f"gains.cross_term must be one of {CROSS_TERMS}, got {self.cross_term!r}")
+        try:
+            validate(self, "gains")
+        except ScenarioError as exc:
+            raise ParameterError(str(exc)) from None
 
     # ---- construction -------------------------------------------------------------------------
     @classmethod
@@ -129,53 +106,27 @@ class Gains:
         return base.override(overrides)
 
     def override(self, overrides: Mapping[str, Any] | None) -> Gains:
-        """A validated copy with the gains named in ``overrides`` replaced."""
+        """A validated copy with the gains named in ``overrides`` replaced (unknown keys are an error)."""
         if not overrides:
             return self
         if not isinstance(overrides, Mapping):
             raise ParameterError(f"gains must be a dict of gain name -> value, got {type(overrides).__name__}")
-        unknown = sorted(str(k) for k in overrides if k not in _KEY_TO_FIELD)
+        unknown = sorted(str(k) for k in overrides if k not in GAIN_KEYS)
         if unknown:
-            raise ParameterError(f"unknown gain(s) {', '.join(map(repr, unknown))}; valid gains: "
-                                 f"{', '.join(GAIN_KEYS)}")
-        return dataclasses.replace(self, **{_KEY_TO_FIELD[k]: v for k, v in overrides.items()})
+            raise ParameterError(f"unknown gain(s) {', '.join(map(repr, unknown))}; "
+                                 f"valid gains: {', '.join(GAIN_KEYS)}")
+        try:
+            return build(Gains, {**self.to_dict(), **overrides}, "gains")
+        except ScenarioError as exc:
+            raise ParameterError(str(exc)) from None
 
     def to_dict(self) -> dict[str, Any]:
         """The gains by dict key (lists for the per-joint gains), e.g. for a scenario file."""
-        out: dict[str, Any] = {}
-        for f in dataclasses.fields(self):
-            key = _SPEC[f.name][0] if f.name in _SPEC else f.name
-            v = getattr(self, f.name)
-            out[key] = list(v) if isinstance(v, tuple) else v
-        return out
+        return to_dict(self)
 
 
-def _scalar(key: str, value) -> float:
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise ParameterError(f"gains.{key} must be a number, got {value!r}")
-    v = float(value)
-    if math.isnan(v):
-        raise ParameterError(f"gains.{key} must be a number, got {value!r}")
-    return v
-
-
-def _vector(key: str, value) -> Vec3:
-    if isinstance(value, numbers.Real) and not isinstance(value, bool):
-        return (_scalar(key, value),) * 3
-    try:
-        if isinstance(value, (str, bytes)):
-            raise TypeError
-        items = list(value)
-    except TypeError:
-        raise ParameterError(f"gains.{key} must be 3 numbers (joints 1, 2, 3) or one number, got {value!r}") from None
-    if len(items) != 3:
-        raise ParameterError(f"gains.{key} must be 3 numbers (joints 1, 2, 3) or one number, got {value!r}")
-    out = []
-    for i, x in enumerate(items):
-        if isinstance(x, bool) or not isinstance(x, numbers.Real) or math.isnan(float(x)):
-            raise ParameterError(f"gains.{key}[{i}] (joint {i + 1}) must be a number, got {x!r}")
-        out.append(float(x))
-    return tuple(out)  # type: ignore[return-value]
+#: The keys accepted by :meth:`Gains.preset` / :meth:`Gains.override` (and scenario files).
+GAIN_KEYS: tuple[str, ...] = tuple(sorted(f.metadata.get("key") or f.name for f in fields(Gains)))
 
 
 def inner_loop_spectral_radius(K2: float, Gamma: float, dt: float, eta2: float = 0.0, phi2: float = 0.0) -> float:

@@ -86,24 +86,55 @@ def test_unknown_preset_lists_presets():
 
 
 @pytest.mark.parametrize("key, value, match", [
-    ("lambda", [60, -1, 50], r"gains.lambda\[1\] \(joint 2\).*> 0.*-1.0"),
-    ("lambda", [60, 0, 50], r"gains.lambda\[1\] \(joint 2\).*0.0"),
-    ("K1", [1, 2], r"gains.K1 must be 3 numbers.*\[1, 2\]"),
-    ("K2", [1, 2, float("nan")], r"gains.K2\[2\] \(joint 3\) must be a number"),
-    ("Gamma", [1, 2, -3], r"gains.Gamma\[2\].*>= 0.*-3.0"),
-    ("eta2", "big", r"gains.eta2 must be 3 numbers"),
+    ("lambda", [60, -1, 50], r"^gains.lambda\[1\] \(joint 2\): must be > 0 \[1/s\], got -1$"),
+    ("lambda", [60, 0, 50], r"gains.lambda\[1\] \(joint 2\).*got 0$"),
+    ("K1", [1, 2], r"gains.K1: expected 3 numbers.*\[1, 2\]"),
+    ("K2", [1, 2, float("nan")], r"gains.K2\[2\] \(joint 3\): must be finite, got nan"),
+    ("Gamma", [1, 2, -3], r"gains.Gamma\[2\].*>= 0 \[1/s²\], got -3"),
+    ("eta2", [1, 2, -3], r"gains.eta2\[2\] \(joint 3\): must be >= 0 \[N/s\], got -3"),  # the cylinder's unit
+    ("phi2", [-1, 1, 1], r"gains.phi2\[0\] \(joint 1\): must be >= 0 \[N·m\], got -1"),
+    ("eta2", "big", r"gains.eta2: expected 3 numbers"),
     ("phi2", [True, 1, 1], r"gains.phi2\[0\]"),
     ("K2", [1, 2, math.inf], r"gains.K2\[2\].*finite.*inf"),
-    ("alpha", 0.0, r"gains.alpha must be finite and > 0.*0.0"),
-    ("alpha", "40", r"gains.alpha must be a number, got '40'"),
-    ("xd_cutoff_hz", -5, r"gains.xd_cutoff_hz.*> 0.*-5"),
-    ("d_hat_feedforward", 1.5, r"gains.d_hat_feedforward must be in \[0, 1\].*1.5"),
-    ("cross_term", "both", r"gains.cross_term must be one of.*'both'"),
-    ("kp", [1, 1, -1], r"gains.kp\[2\].*>= 0.*-1.0"),
+    ("alpha", 0.0, r"gains.alpha: must be > 0 \[kg·m²/s\], got 0"),
+    ("alpha", "40", r"gains.alpha: expected a number, got '40'"),
+    ("xd_cutoff_hz", -5, r"gains.xd_cutoff_hz.*> 0 \[Hz\], got -5"),
+    ("xd_cutoff_hz", -math.inf, r"gains.xd_cutoff_hz: must be finite, got -inf"),
+    ("d_hat_feedforward", 1.5, r"gains.d_hat_feedforward: must be <= 1.*1.5"),
+    ("cross_term", "both", r"gains.cross_term: 'both' is not one of"),
+    ("kp", [1, 1, -1], r"gains.kp\[2\].*>= 0 \[V/rad\], got -1"),
 ])
 def test_bad_values_raise_naming_the_gain_and_value(key, value, match):
-    with pytest.raises(ParameterError, match=match):
+    with pytest.raises(ParameterError, match=match) as info:
         Gains.preset("hydroarm", {key: value})
+    assert "\n" not in str(info.value)
+
+
+def test_direct_construction_is_validated_and_normalised_like_overrides():
+    """A Gains built in Python goes through the same checks as one built from a dict."""
+    g = dataclasses.replace(GAIN_PRESETS["hydroarm"], K2=np.array([100, 200, 300]), kp=5)
+    assert g.K2 == (100.0, 200.0, 300.0) and all(type(x) is float for x in g.K2)
+    assert g.kp == (5.0, 5.0, 5.0)
+    with pytest.raises(ParameterError, match=r"^gains.K1\[2\] \(joint 3\): must be > 0 \[N·m·s/rad\], got 0$"):
+        dataclasses.replace(GAIN_PRESETS["hydroarm"], K1=(1.0, 1.0, 0.0))
+
+
+def test_k1_unit_is_the_same_in_the_gains_the_log_and_the_fuzzy_files():
+    """K1 multiplies s1 [rad/s] in a joint torque (Eq. 21), so it is N·m·s/rad; Km adds to it (Eq. 35)."""
+    import tomllib
+
+    from hydroarm.control.fuzzy import FLS1_PATH, FLS2_PATH
+
+    from hydroarm.sim.result import SERIES
+
+    def norm(u):
+        return u.replace("·", "*")
+
+    k1_unit = norm(next(f for f in dataclasses.fields(Gains) if f.name == "K1").metadata["unit"])
+    assert k1_unit == "N*m*s/rad"
+    assert norm(SERIES["K1"][1]) == norm(SERIES["Km"][1]) == k1_unit
+    for path in (FLS1_PATH, FLS2_PATH):
+        assert norm(tomllib.loads(path.read_text())["output"]["unit"]) == k1_unit, path
 
 
 def test_gains_must_be_a_mapping():
