@@ -160,6 +160,7 @@ def play(arm, t, q, q_d, payload_kg, speed: float = 1.0, port: int | None = None
     are recorded (<= 240). ``port`` / ``zmq_url`` as for :class:`~hydroarm.viz.LiveView`. The
     server stops when the Playback is closed (or at exit); call ``.wait()`` to keep it up.
     """
+    fps = _check_fps(fps)  # before a server is started
     traj = Trajectory(t, q, q_d, payload_kg)
     server = MeshcatServer(port=port, zmq_url=zmq_url)
     try:
@@ -184,6 +185,7 @@ def export_html(arm, t, q, q_d, payload_kg, path, fps: float = 30.0, *, speed: f
     page needs no server and no network: it holds MeshCat's viewer code and the whole scene.
     A temporary MeshCat server (on a free localhost port) assembles the page.
     """
+    fps = _check_fps(fps)  # before a server is started
     traj = Trajectory(t, q, q_d, payload_kg)
     path = Path(path)
     with MeshcatServer(port=_free_port()) as server:

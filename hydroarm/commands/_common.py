@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import argparse
+import math
 import os
 from pathlib import Path
 
@@ -41,3 +43,50 @@ def writable_dir(path: str | Path) -> Path:
     if not os.access(d, os.W_OK):
         raise HydroarmError(f"output folder {str(d)!r} is not writable")
     return d
+
+
+# ---- argparse types: a bad value is argparse's one-line usage error (exit 2) ---------------------
+
+
+def port_arg(text: str) -> int:
+    """A UDP/TCP port, 0 (any free port) to 65535."""
+    try:
+        port = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a port number 0..65535, got {text!r}") from None
+    if not 0 <= port <= 65535:
+        raise argparse.ArgumentTypeError(f"expected a port number 0..65535, got {port}")
+    return port
+
+
+def positive_float_arg(text: str) -> float:
+    """A finite number > 0 (a rate, a duration)."""
+    try:
+        x = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number > 0, got {text!r}") from None
+    if not (math.isfinite(x) and x > 0.0):
+        raise argparse.ArgumentTypeError(f"expected a finite number > 0, got {text!r}")
+    return x
+
+
+def positive_int_arg(text: str) -> int:
+    """An integer >= 1 (a count)."""
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}") from None
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {n}")
+    return n
+
+
+def rt_priority_arg(text: str) -> int:
+    """A SCHED_FIFO priority, 1..99 (Linux's range)."""
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a SCHED_FIFO priority 1..99, got {text!r}") from None
+    if not 1 <= n <= 99:
+        raise argparse.ArgumentTypeError(f"expected a SCHED_FIFO priority 1..99, got {n}")
+    return n

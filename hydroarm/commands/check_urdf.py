@@ -8,6 +8,7 @@ import numpy as np
 
 from hydroarm.analytic import PaperModel
 from hydroarm.arm import Arm, load_arm
+from hydroarm.commands._common import positive_int_arg
 from hydroarm.errors import UrdfError
 
 
@@ -18,7 +19,8 @@ def add_parser(sub) -> None:
     p.add_argument("--lock", action="append", default=[], metavar="JOINT=RAD",
                    help="lock a joint at an angle [rad] (repeatable), to reduce a bigger robot to 3 joints")
     p.add_argument("--payload", type=float, default=0.0, metavar="KG", help="payload at the end effector [kg]")
-    p.add_argument("--states", type=int, default=200, help="random states for the comparison (default 200)")
+    p.add_argument("--states", type=positive_int_arg, default=200,
+                   help="random states for the comparison (default 200)")
     p.set_defaults(func=run)
 
 

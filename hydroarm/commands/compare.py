@@ -44,6 +44,12 @@ def run(args) -> int:
     from hydroarm.viz.figures import write_figures
 
     names = [c.strip() for c in args.controllers.split(",") if c.strip()]
+    if not names:
+        raise ScenarioError(f"--controllers: no controller named in {args.controllers!r}; "
+                            "e.g. --controllers bsmc,afbsmc")
+    twice = sorted({n for n in names if names.count(n) > 1})
+    if twice:
+        raise ScenarioError(f"--controllers: {', '.join(twice)} named more than once (each runs once, into its folder)")
     unknown = [n for n in names if n not in control.CONTROLLERS]
     if not names or unknown:
         raise ScenarioError(f"--controllers: unknown {unknown or names!r}; "

@@ -31,12 +31,23 @@ def run(args) -> int:
     data = (res.t, res.q, res.q_d, res.payload_kg)
     if args.html:
         out = Path(args.html)
-        if out.parent and not out.parent.exists():
-            raise ScenarioError(f"--html: folder {str(out.parent)!r} does not exist")
-        path = export_html(arm, *data, out, fps=args.fps or 30.0, speed=args.speed)
+        if not out.parent.is_dir():
+            what = "is not a folder" if out.parent.exists() else "does not exist"
+            raise ScenarioError(f"--html: {str(out.parent)!r} {what}")
+        existed = out.exists()
+        try:
+            out.open("ab").close()  # writable? (before the page is built, which takes seconds)
+        except OSError as exc:
+            raise ScenarioError(f"--html: cannot write {str(out)!r}: {exc.strerror or exc}") from None
+        try:
+            path = export_html(arm, *data, out, fps=30.0 if args.fps is None else args.fps, speed=args.speed)
+        except BaseException:
+            if not existed:
+                out.unlink(missing_ok=True)  # no empty page left behind
+            raise
         print(f"wrote {path} ({path.stat().st_size / 1e6:.1f} MB): open it in any browser")
         return 0
-    pb = play(arm, *data, speed=args.speed, port=args.port, fps=args.fps or 60.0)
+    pb = play(arm, *data, speed=args.speed, port=args.port, fps=60.0 if args.fps is None else args.fps)
     print(f"playing {args.result} at {pb.url} (Ctrl-C to stop)", flush=True)
     pb.wait()
     return 0

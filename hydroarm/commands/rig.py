@@ -15,6 +15,8 @@ from __future__ import annotations
 import argparse
 import sys
 
+from hydroarm.commands._common import port_arg, positive_float_arg, rt_priority_arg
+
 __all__ = ["add_parser", "main", "run"]
 
 
@@ -24,12 +26,15 @@ def add_parser(sub) -> None:
     rs = p.add_subparsers(dest="rig_command", metavar="RIG_COMMAND")
 
     v = rs.add_parser("virtual", help="serve a virtual rig over UDP on 127.0.0.1")
-    v.add_argument("--port", type=int, default=15700, help="UDP port on 127.0.0.1 (default 15700; 0: any free port)")
+    v.add_argument("--port", type=port_arg, default=15700,
+                   help="UDP port on 127.0.0.1 (default 15700; 0: any free port)")
     v.add_argument("--scenario", default="paper-exp-sine-noload",
                    help="scenario whose plant, payload and initial pose the rig simulates "
                         "(default paper-exp-sine-noload)")
-    v.add_argument("--duration", type=float, default=None, metavar="S", help="stop after S seconds (default: Ctrl-C)")
-    v.add_argument("--rate", type=float, default=None, metavar="HZ", help="rig rate (default 1 / dt_control)")
+    v.add_argument("--duration", type=positive_float_arg, default=None, metavar="S",
+                   help="stop after S seconds (default: Ctrl-C)")
+    v.add_argument("--rate", type=positive_float_arg, default=None, metavar="HZ",
+                   help="rig rate (default 1 / dt_control)")
     v.add_argument("--hold-ms", type=float, default=50.0, metavar="MS",
                    help="hold the last command this long, then 0 V (default 50)")
     v.add_argument("--drop", type=float, default=0.0, metavar="P",
@@ -42,14 +47,14 @@ def add_parser(sub) -> None:
     v.add_argument("--start-at-limits", action="store_true",
                    help="start at rest at the mechanical limits, like the bench "
                         "(default: the scenario's initial state)")
-    v.add_argument("--rt-priority", type=int, default=None, metavar="N",
+    v.add_argument("--rt-priority", type=rt_priority_arg, default=None, metavar="N",
                    help="run under the SCHED_FIFO real-time scheduler at priority N (1-99) where allowed")
 
     r = rs.add_parser("run", help="run a scenario's controller on a rig, in real time")
     r.add_argument("rig_toml", metavar="RIG_TOML", help="rig TOML file, or a shipped config: bench, virtual, sim")
     r.add_argument("--scenario", required=True, help="scenario (reference, controller gains, payload schedule)")
     r.add_argument("--controller", default=None, help="controller name (default: the scenario's)")
-    r.add_argument("--duration", type=float, default=None, metavar="S",
+    r.add_argument("--duration", type=positive_float_arg, default=None, metavar="S",
                    help="trajectory duration (default: the scenario's)")
     r.add_argument("--approach", type=float, default=None, metavar="S",
                    help="time to move from the start pose to q_d(0) "
@@ -60,7 +65,7 @@ def add_parser(sub) -> None:
     r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="scenario override (repeatable)")
     r.add_argument("--rig-set", action="append", default=[], metavar="KEY=VALUE",
                    help="rig config override (repeatable)")
-    r.add_argument("--rt-priority", type=int, default=None, metavar="N",
+    r.add_argument("--rt-priority", type=rt_priority_arg, default=None, metavar="N",
                    help="run the loop under the SCHED_FIFO real-time scheduler at priority N (1-99) where allowed")
 
     c = rs.add_parser("check", help="validate a rig TOML and print its channels")

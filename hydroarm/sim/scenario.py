@@ -236,12 +236,37 @@ def _read(name_or_path: str | Path) -> tuple[dict, str]:
             return tomllib.load(f), source
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{p}: invalid TOML: {exc}") from None
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(f"{p}: not UTF-8 text (byte {exc.start} is {exc.object[exc.start]:#04x}); "
+                            f"a scenario is a TOML file, which is UTF-8") from None
+
+
+#: What a scenario file must set (in the file or by an override): everything else has a default.
+REQUIRED_FIELDS = ("duration", "dt_control", "reference.type")
+
+
+def _check_required(data: dict, source: str) -> None:
+    def has(key: str) -> bool:
+        node = data
+        for part in key.split("."):
+            if not isinstance(node, dict) or part not in node:
+                return False
+            node = node[part]
+        return True
+
+    missing = [k for k in REQUIRED_FIELDS if not has(k)]
+    if missing:
+        raise ScenarioError(f"{source}: missing required field(s) {', '.join(missing)}: a scenario says how long to "
+                            f"run, at which control period, and which reference to follow")
 
 
 def load_scenario(name_or_path: str | Path, overrides: dict[str, Any] | None = None) -> Scenario:
-    """A validated :class:`Scenario` from a built-in name or a TOML path, with dotted overrides."""
-    data, _ = _read(name_or_path)
+    """A validated :class:`Scenario` from a built-in name or a TOML path, with dotted overrides.
+
+    The file (with the overrides) must set :data:`REQUIRED_FIELDS`; an empty file is an error."""
+    data, source = _read(name_or_path)
     data = apply_overrides(data, overrides)
+    _check_required(data, source)
     scenario = build(Scenario, data)
     _validate_semantics(scenario)
     return scenario
