@@ -125,6 +125,10 @@ def _check_structure(path: Path, robot, lock: Mapping[str, float]) -> list[str]:
     for j in joints:
         children.setdefault(j.parent, []).append(j.child)
     links = {lk.name: lk for lk in robot.robot.links}
+    for lk in links.values():
+        m = lk.inertial.mass if lk.inertial is not None and lk.inertial.mass is not None else 0.0
+        if not (np.isfinite(m) and m >= 0.0):
+            raise UrdfError(f"{path}: link {lk.name!r} has mass {m:g} [kg]; a mass must be finite and >= 0")
 
     def subtree_mass(link: str) -> float:
         lk = links.get(link)

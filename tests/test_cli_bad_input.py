@@ -174,3 +174,18 @@ def test_play_html_into_an_unwritable_folder(capsys, result_dir, tmp_path):
     code, _, err = _cli(capsys, "play", str(result_dir), "--html", str(folder / "page.html"))
     _one_line_error(code, err, f"--html: cannot write {str(folder / 'page.html')!r}")
     assert not (folder / "page.html").exists()
+
+
+# ---- hydroarm check-urdf on a URDF with a negative mass ---------------------------------------------
+
+@pytest.mark.parametrize("masses, needle", [([1.0, -2.0, 1.0], "link 'l1' has mass -2 [kg]"),
+                                            ([1.0, 1.0, -0.5], "link 'l2' has mass -0.5 [kg]")])
+def test_a_negative_mass_is_named_not_called_zero(capsys, tmp_path, masses, needle):
+    """A negative mass is its own error (it used to read "moves no mass" when the subtree summed <= 0)."""
+    from tests.test_cli_check_urdf import chain
+
+    f = tmp_path / "negative.urdf"
+    f.write_text(chain(["revolute", "revolute", "revolute"], masses))
+    code, out, err = _cli(capsys, "check-urdf", str(f))
+    _one_line_error(code, err, needle, "finite and >= 0")
+    assert "zero mass" not in err and out == ""
