@@ -76,7 +76,7 @@ def _parse_urdf(path: Path):
         raise UrdfError(f"{path}: malformed URDF: root element is <{root.tag}>, expected <robot>")
     try:
         robot = yourdfpy.URDF.load(str(path), build_scene_graph=False, load_meshes=False)
-    except Exception as exc:  # lxml and yourdfpy raise many types; all mean a bad file
+    except Exception as exc:  # noqa: BLE001 - lxml and yourdfpy raise many types; all mean a bad file
         msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise UrdfError(f"{path}: malformed URDF: {msg}") from None
     if not robot.validate():
@@ -125,6 +125,10 @@ def _check_structure(path: Path, robot, lock: Mapping[str, float]) -> list[str]:
     for j in joints:
         children.setdefault(j.parent, []).append(j.child)
     links = {lk.name: lk for lk in robot.robot.links}
+    for lk in links.values():
+        m = lk.inertial.mass if lk.inertial is not None and lk.inertial.mass is not None else 0.0
+        if not (np.isfinite(m) and m >= 0.0):
+            raise UrdfError(f"{path}: link {lk.name!r} has mass {m:g} [kg]; a mass must be finite and >= 0")
 
     def subtree_mass(link: str) -> float:
         lk = links.get(link)
@@ -294,7 +298,8 @@ class Arm:
             return self.ee_jacobian(q)
 
         starts = [q0] + [lo + (hi - lo) * np.array(f) for f in
-                         ((0.5, 0.3, 0.3), (0.5, 0.7, 0.7), (0.2, 0.5, 0.5), (0.8, 0.5, 0.5), (0.5, 0.2, 0.8), (0.5, 0.8, 0.2))]
+                         ((0.5, 0.3, 0.3), (0.5, 0.7, 0.7), (0.2, 0.5, 0.5),
+                          (0.8, 0.5, 0.5), (0.5, 0.2, 0.8), (0.5, 0.8, 0.2))]
         best, best_err = None, np.inf
         for s in starts:
             s = np.clip(s, lo + 1e-9, hi - 1e-9)
@@ -342,7 +347,7 @@ def load_arm(
     free = _check_structure(path, robot, lock)
     try:
         full = pin.buildModelFromUrdf(str(path))
-    except Exception as exc:
+    except Exception as exc:  # noqa: BLE001 - Pinocchio's C++ errors arrive as several types
         raise UrdfError(f"{path}: Pinocchio cannot build the model: {str(exc).splitlines()[0]}") from None
     q_ref = pin.neutral(full)
     lock_ids = []

@@ -137,10 +137,8 @@ def test_fls2_input_clipping_share():
 def test_run_facts_carry_the_controllers_fls2_universes():
     """The universes recorded for the metrics are those of the shipped FLS 2 file, read here
     straight from its TOML (per-joint overrides over the shared universe)."""
-    try:
-        import tomllib
-    except ModuleNotFoundError:  # Python 3.10
-        import tomli as tomllib
+    import tomllib
+
     from hydroarm.control.fuzzy import FLS2_PATH
 
     from hydroarm.sim import load_scenario
