@@ -1,0 +1,322 @@
+"""Running a study: each (case, controller) is one run on a worker; rows are kept as runs end.
+
+Two engines give the same table for the same file (runs are deterministic, seeded, and rows are
+put in table order at the end):
+
+- ``local`` (default): a process pool (:class:`concurrent.futures.ProcessPoolExecutor`) of
+  ``jobs`` workers, all cores by default;
+- ``ray``: :class:`ray.util.multiprocessing.Pool` on a Ray cluster (``address``: a running
+  cluster's address, ``"auto"``, or None for a local one started here).
+
+In both, each worker runs :func:`init_worker` once: it loads (or compiles) the numba kernels by
+simulating a few samples of every controller, so runs after that pay no compilation. A run that
+diverges or raises is a row with its status and message. Ctrl-C (SIGINT) stops the pool, keeps
+every finished row (they are on disk as soon as they end) and writes the tables.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import sys
+import time
+import traceback
+from collections.abc import Callable
+from pathlib import Path
+
+from hydroarm.errors import HydroarmError
+from hydroarm.study.spec import Study, run_id
+from hydroarm.study.table import DONE, RowLog, flatten_metrics, write_tables
+
+__all__ = ["ENGINES", "StudyOutcome", "run_study"]
+
+ENGINES = ("local", "ray")
+RUNS = "runs"  # folder of kept result folders
+
+
+# ---------------------------------------------------------------- worker side (picklable, top level)
+
+def init_worker(warm: list[tuple[str, dict]], ignore_sigint: bool = True) -> None:
+    """Once per worker: load the kernels by simulating a few samples of each (scenario, overrides)."""
+    if ignore_sigint:  # the parent decides what a Ctrl-C does; a worker just gets stopped
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+    import dataclasses
+
+    from hydroarm.errors import SimulationDiverged
+    from hydroarm.sim import load_scenario, simulate
+
+    for source, overrides in warm:
+        sc = load_scenario(source, overrides=overrides)
+        short = dataclasses.replace(sc, duration=5 * sc.dt_control,
+                                    payload=dataclasses.replace(sc.payload, times=(0.0,),
+                                                                masses=(sc.payload.masses[0],)))
+        try:
+            simulate(short, progress=False)
+        except SimulationDiverged:
+            pass
+
+
+def run_one(task: dict) -> dict:
+    """One run: a row with status, message, metrics, wall and CPU time (never raises)."""
+    from hydroarm.errors import SimulationDiverged
+    from hydroarm.sim import load_scenario, simulate
+
+    row = {"run_id": task["run_id"], "status": "completed", "message": ""}
+    wall0, cpu0 = time.perf_counter(), time.process_time()
+    res = None
+    try:
+        sc = load_scenario(task["scenario"], overrides=task["overrides"])
+        try:
+            res = simulate(sc, progress=False)
+        except SimulationDiverged as exc:
+            res = getattr(exc, "result", None)
+            row["status"], row["message"] = "diverged", str(exc)
+        if res is not None:
+            row.update(flatten_metrics(res.metrics()))
+    except Exception as exc:  # a run's own failure is a row, never a crashed study
+        row["status"] = "error"
+        row["message"] = f"{type(exc).__name__}: {exc}".splitlines()[0][:500]
+        row["traceback"] = traceback.format_exc(limit=6)[-2000:]
+    row["wall_s"] = time.perf_counter() - wall0
+    row["cpu_s"] = time.process_time() - cpu0
+    keep = task.get("keep_dir")
+    if keep and res is not None and (task["keep"] == "all" or row["status"] != "completed"):
+        try:
+            res.save(keep)
+            row["result_dir"] = keep
+        except HydroarmError as exc:
+            row["message"] = (row["message"] + f"; result not saved: {exc}").lstrip("; ")
+    row["worker_pid"] = os.getpid()
+    return row
+
+
+# ---------------------------------------------------------------- parent side
+
+class StudyOutcome:
+    """What :func:`run_study` did: rows in table order, and counts."""
+
+    def __init__(self, rows, ran, skipped, interrupted, directory, tables):
+        self.rows, self.ran, self.skipped = rows, ran, skipped
+        self.interrupted, self.directory, self.tables = interrupted, directory, tables
+
+    @property
+    def failed(self) -> int:
+        return sum(r.get("status") != "completed" for r in self.rows)
+
+
+def _tasks(study: Study, todo: list[tuple], out: Path) -> list[dict]:
+    keep = study.file.keep
+    tasks = []
+    for case, ctrl in todo:
+        rid = run_id(case, ctrl)
+        tasks.append({"run_id": rid, "scenario": case.scenario_path, "keep": keep,
+                      "overrides": {**case.overrides, "controller.name": ctrl},
+                      "keep_dir": str(out / RUNS / rid) if keep != "none" else None})
+    return tasks
+
+
+def _warm_list(study: Study) -> list[tuple[str, dict]]:
+    first = study.cases[0]
+    return [(first.scenario_path, {**first.overrides, "controller.name": c}) for c in study.controllers]
+
+
+def _case_columns(case, ctrl: str) -> dict:
+    cols = {"run_id": run_id(case, ctrl), "case_id": case.case_id, "case": case.index,
+            "scenario": case.scenario, "design": case.design, "controller": ctrl, "seed": case.seed}
+    for k, v in case.params.items():
+        if isinstance(v, (list, tuple)):
+            for i, x in enumerate(v, start=1):
+                cols[f"{k}_{i}"] = x
+        else:
+            cols[k] = v
+    return cols
+
+
+FIRST_COLUMNS = ["run_id", "case_id", "case", "scenario", "design", "controller", "seed", "status", "message"]
+TAIL_COLUMNS = ("wall_s", "cpu_s", "worker_pid", "result_dir", "traceback")
+
+
+def table_rows(study: Study, done: dict[str, dict]) -> list[dict]:
+    """The study's rows in table order (runs not done yet are left out)."""
+    rows = []
+    for case, ctrl in study.runs():
+        r = done.get(run_id(case, ctrl))
+        if r is None:
+            continue
+        row = _case_columns(case, ctrl)
+        row["status"], row["message"] = r.get("status"), r.get("message", "")
+        for k, v in r.items():
+            if k not in row and k not in TAIL_COLUMNS:
+                row[k] = v
+        for k in TAIL_COLUMNS:
+            if k in r:
+                row[k] = r[k]
+        rows.append(row)
+    return rows
+
+
+class _Progress:
+    """One bar over all runs with ETA; a line per failure. Off a terminal the bar is a plain
+    line at most every ``quiet_interval`` seconds."""
+
+    def __init__(self, total: int, initial: int, desc: str, enabled: bool, quiet_interval: float = 30.0):
+        self.bar = None
+        if not enabled:
+            return
+        from tqdm import tqdm
+
+        tty = sys.stderr.isatty()
+        self.bar = tqdm(total=total, initial=initial, desc=desc, unit="run", dynamic_ncols=True,
+                        file=sys.stderr if tty else _Lines(sys.stderr), mininterval=0.5 if tty else quiet_interval,
+                        maxinterval=quiet_interval if not tty else 10.0, ascii=not tty, smoothing=0.1)
+
+    def done(self, row: dict, label: str) -> None:
+        if row["status"] != "completed":
+            line = f"  {row['status']}: {label}: {row['message']}"
+            if self.bar is not None:
+                self.bar.write(line, file=sys.stderr)
+            else:
+                print(line, file=sys.stderr, flush=True)
+        if self.bar is not None:
+            self.bar.update(1)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+class _Lines:
+    """A file for tqdm off a terminal: each refresh as its own line (no carriage returns)."""
+
+    def __init__(self, stream):
+        self.stream = stream
+
+    def write(self, s: str) -> None:
+        s = s.replace("\r", "").replace("\x1b[A", "").strip()
+        if s:
+            self.stream.write(s + "\n")
+
+    def flush(self) -> None:
+        self.stream.flush()
+
+
+def _local_results(tasks, jobs, warm, sink: Callable[[dict], None]) -> None:
+    import multiprocessing as mp
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+    from concurrent.futures.process import BrokenProcessPool
+
+    if jobs == 1:  # in this process: same code path as a worker, no pool
+        init_worker(warm, ignore_sigint=False)
+        for t in tasks:
+            sink(run_one(t))
+        return
+    pool = ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn"),
+                               initializer=init_worker, initargs=(warm,))
+    pending = set()
+    it = iter(tasks)
+    try:
+        def refill():
+            while len(pending) < 2 * jobs:  # a short queue: Ctrl-C has little to cancel
+                t = next(it, None)
+                if t is None:
+                    return
+                pending.add(pool.submit(run_one, t))
+
+        refill()
+        while pending:
+            finished, _ = wait(pending, return_when=FIRST_COMPLETED)
+            for f in finished:
+                pending.discard(f)
+                sink(f.result())
+            refill()
+    except BrokenProcessPool as exc:
+        raise HydroarmError(f"a worker process died ({exc}); finished rows are kept, run the study again "
+                            "to resume") from None
+    except BaseException:
+        for f in pending:
+            f.cancel()
+        procs = list(getattr(pool, "_processes", {}).values())  # stop runs in progress now
+        pool.shutdown(wait=False, cancel_futures=True)
+        for p in procs:
+            p.terminate()
+        for p in procs:
+            p.join(5)
+        raise
+    pool.shutdown(wait=True)
+
+
+def _ray_results(tasks, jobs, warm, address, sink: Callable[[dict], None]) -> None:
+    try:
+        import ray
+        from ray.util.multiprocessing import Pool
+    except ImportError:
+        raise HydroarmError("--engine ray needs Ray: pip install 'hydroarm[cluster]'") from None
+    started = False
+    if not ray.is_initialized():
+        ray.init(address=address, include_dashboard=False, log_to_driver=False)
+        started = True
+    try:
+        if jobs is None:
+            jobs = max(1, int(ray.cluster_resources().get("CPU", 1)))
+        pool = Pool(processes=jobs, initializer=init_worker, initargs=(warm, False))
+        try:
+            for row in pool.imap_unordered(run_one, tasks, chunksize=1):
+                sink(row)
+        finally:
+            pool.terminate()
+    finally:
+        if started:
+            ray.shutdown()
+
+
+def run_study(study: Study, out: str | Path, jobs: int | None = None, engine: str = "local",
+              address: str | None = None, progress: bool = True) -> StudyOutcome:
+    """Run the study's runs not already in ``out`` and write its tables; returns a StudyOutcome.
+
+    ``KeyboardInterrupt`` is caught: the finished rows are kept and written, and the outcome has
+    ``interrupted = True``."""
+    if engine not in ENGINES:
+        raise HydroarmError(f"--engine: {engine!r} is not one of {', '.join(ENGINES)}")
+    if jobs is not None and jobs < 1:
+        raise HydroarmError(f"--jobs: must be >= 1, got {jobs}")
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "study.toml").write_text(study.text)
+    log = RowLog(out)
+    done = {k: r for k, r in log.read().items() if r.get("status") in DONE}
+    todo = [(c, k) for c, k in study.runs() if run_id(c, k) not in done]
+    total = len(todo) + sum(1 for c, k in study.runs() if run_id(c, k) in done)
+    labels = {run_id(c, k): _label(c, k) for c, k in todo}
+    if engine == "local" and jobs is None:
+        jobs = os.cpu_count() or 1
+    bar = _Progress(total, total - len(todo), study.name, progress)
+    interrupted = False
+    ran = 0
+    with log.open() as appender:
+        def sink(row):
+            nonlocal ran
+            appender.append(row)
+            done[row["run_id"]] = row
+            ran += 1
+            bar.done(row, labels.get(row["run_id"], row["run_id"]))
+
+        try:
+            if todo:
+                tasks = _tasks(study, todo, out)
+                warm = _warm_list(study)
+                if engine == "local":
+                    _local_results(tasks, min(jobs, len(tasks)), warm, sink)
+                else:
+                    _ray_results(tasks, jobs, warm, address, sink)
+        except KeyboardInterrupt:
+            interrupted = True
+        finally:
+            bar.close()
+    rows = table_rows(study, done)
+    tables = write_tables(out, rows, FIRST_COLUMNS)
+    return StudyOutcome(rows, ran, total - len(todo), interrupted, out, tables)
+
+
+def _label(case, ctrl: str) -> str:
+    shown = ", ".join(f"{k}={v}" for k, v in case.params.items())
+    return f"{case.scenario} [{ctrl}] case {case.case_id}" + (f" ({shown})" if shown else "")
