@@ -16,6 +16,7 @@ every finished row (they are on disk as soon as they end) and writes the tables.
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import sys
@@ -32,6 +33,7 @@ __all__ = ["ENGINES", "StudyOutcome", "run_study"]
 
 ENGINES = ("local", "ray")
 RUNS = "runs"  # folder of kept result folders
+COLUMNS = "columns.json"  # which table columns are parameters, which are metrics
 
 
 # ---------------------------------------------------------------- worker side (picklable, top level)
@@ -123,7 +125,14 @@ def _warm_list(study: Study) -> list[tuple[str, dict]]:
 def _case_columns(case, ctrl: str) -> dict:
     cols = {"run_id": run_id(case, ctrl), "case_id": case.case_id, "case": case.index,
             "scenario": case.scenario, "design": case.design, "controller": ctrl, "seed": case.seed}
-    for k, v in case.params.items():
+    cols.update(param_columns(case.params))
+    return cols
+
+
+def param_columns(params: dict) -> dict:
+    """A case's parameters as columns: a list value ``payload.masses`` -> ``payload.masses_1``, ..."""
+    cols = {}
+    for k, v in params.items():
         if isinstance(v, (list, tuple)):
             for i, x in enumerate(v, start=1):
                 cols[f"{k}_{i}"] = x
@@ -151,8 +160,23 @@ def table_rows(study: Study, done: dict[str, dict]) -> list[dict]:
         for k in TAIL_COLUMNS:
             if k in r:
                 row[k] = r[k]
+        # what reruns it: hydroarm run <scenario_path> --controller <c> --set <key>=<value> ...
+        row["scenario_path"] = case.scenario_path
+        row["overrides"] = json.dumps(case.overrides, separators=(", ", ": "))
         rows.append(row)
     return rows
+
+
+def column_kinds(study: Study, rows: list[dict]) -> dict[str, list[str]]:
+    """Which columns are the case's parameters and which are the runs' metrics."""
+    params: list[str] = []
+    for case in study.cases:
+        params += [k for k in param_columns(case.params) if k not in params]
+    known = set(FIRST_COLUMNS) | set(TAIL_COLUMNS) | set(params) | {"scenario_path", "overrides"}
+    metrics: list[str] = []
+    for r in rows:
+        metrics += [k for k in r if k not in known and k not in metrics]
+    return {"params": params, "metrics": metrics}
 
 
 class _Progress:
@@ -314,6 +338,7 @@ def run_study(study: Study, out: str | Path, jobs: int | None = None, engine: st
             bar.close()
     rows = table_rows(study, done)
     tables = write_tables(out, rows, FIRST_COLUMNS)
+    (out / COLUMNS).write_text(json.dumps(column_kinds(study, rows), indent=1))
     return StudyOutcome(rows, ran, total - len(todo), interrupted, out, tables)
 
 
