@@ -22,6 +22,8 @@ controller runs every case (paired), each run is a row of DIR/results.parquet an
   [set]                                    # scenario keys for every run (any --set key)
   duration = 10.0
   "payload.times" = [0.0, 5.0]
+  [scenario_set.paper-sim-sine]            # ... and for one base scenario's runs only
+  "initial.q" = [-1.0471975511965976, 0.3490658503988659, 0.5235987755982989]
 
   [[design]]                               # a grid: the Cartesian product of the listed values
   grid = { "plant.flow_gain_scale" = [0.5, 1.0, 1.5], "payload.masses" = [[0.0, 0.0], [0.0, 40.0]] }
@@ -39,7 +41,7 @@ controller runs every case (paired), each run is a row of DIR/results.parquet an
   threshold = 2.0                          # in the metric's unit
 
   [report]
-  heatmaps = [["payload.masses_2", "plant.flow_gain_scale"]]   # default: the first two swept columns
+  heatmaps = [["plant.flow_gain_scale", "payload.masses_2", "design1"]]  # x, y (, only this design)
   worst = 5                                # worst cases listed per controller, each with its rerun command
 
 Parameters are dotted scenario keys; list values (payload.masses) become columns _1, _2, ...

@@ -322,36 +322,43 @@ def write_report(directory: str | Path, figures_dir: str | Path | None = None, t
 
     # -- success against each swept parameter
     if swept:
+        designs = list(dict.fromkeys(r["design"] for r in rows))
         L += ["## Success against each parameter", "",
-              "Success rate over all runs at that value (other parameters varying); in brackets the share "
-              "that did not complete.", ""]
-        for p in swept:
-            idx, labels = _categories([r.get(p) for r in rows])
-            L += [f"`{p}`:", "", "| controller | " + " | ".join(labels) + " |", "|---|" + "---|" * len(labels)]
-            for c in controllers:
-                cells = []
-                for k in range(len(labels)):
-                    rs = [r for r, i in zip(rows, idx, strict=True) if i == k and r["controller"] == c]
-                    if not rs:
-                        cells.append("—")
-                        continue
-                    s = sum(_succeeded(r, metric, thr) for r in rs) / len(rs)
-                    f = sum(r["status"] != "completed" for r in rs) / len(rs)
-                    cells.append(f"{_pct(s)} ({_pct(f)})" if f else _pct(s))
-                L.append(f"| {c} | " + " | ".join(cells) + " |")
-            L.append("")
+              "Success rate over the runs at that value (other parameters varying), design by design; in "
+              "brackets the share that did not complete.", ""]
+        for dname in designs:
+            drows = [r for r in rows if r["design"] == dname]
+            for p in _swept(drows, params):
+                idx, labels = _categories([r.get(p) for r in drows])
+                head = f"`{p}`" + (f" (design `{dname}`)" if len(designs) > 1 else "")
+                L += [f"{head}:", "", "| controller | " + " | ".join(labels) + " |", "|---|" + "---|" * len(labels)]
+                for c in controllers:
+                    cells = []
+                    for k in range(len(labels)):
+                        rs = [r for r, i in zip(drows, idx, strict=True) if i == k and r["controller"] == c]
+                        if not rs:
+                            cells.append("—")
+                            continue
+                        s = sum(_succeeded(r, metric, thr) for r in rs) / len(rs)
+                        f = sum(r["status"] != "completed" for r in rs) / len(rs)
+                        cells.append(f"{_pct(s)} ({_pct(f)})" if f else _pct(s))
+                    L.append(f"| {c} | " + " | ".join(cells) + " |")
+                L.append("")
 
     # -- heat maps
     pairs = [tuple(p) for p in sf.report.heatmaps] or ([tuple(swept[:2])] if len(swept) >= 2 else [])
     if pairs:
         L += ["## Heat maps", ""]
-    for k, (px, py) in enumerate(pairs):
-        if px not in rows[0] or py not in rows[0]:
-            raise HydroarmError(f"report.heatmaps: {px!r} or {py!r} is not a column; parameter columns: "
-                                f"{', '.join(params)}")
+    for k, pair in enumerate(pairs):
+        px, py = pair[0], pair[1]
+        hrows = [r for r in rows if len(pair) < 3 or r["design"] == pair[2]]
+        if not hrows or px not in rows[0] or py not in rows[0]:
+            raise HydroarmError(f"report.heatmaps: {list(pair)!r}: not two parameter columns (and a design); "
+                                f"parameter columns: {', '.join(params)}")
         name = f"heatmap_{k + 1}.png"
-        _heatmap(rows, controllers, px, py, metric, thr, figs / name)
-        L += [f"`{py}` against `{px}`:", "", f"![heat map {px} × {py}]({rel / name})", ""]
+        _heatmap(hrows, controllers, px, py, metric, thr, figs / name)
+        where = f" (design `{pair[2]}`)" if len(pair) > 2 else ""
+        L += [f"`{py}` against `{px}`{where}:", "", f"![heat map {px} × {py}]({rel / name})", ""]
 
     # -- worst cases
     if sf.report.worst:

@@ -9,6 +9,8 @@ A study file is TOML (see ``hydroarm study --help`` and docs/studies.md)::
 
     [set]                                   # scenario keys for every run
     duration = 5.0
+    [scenario_set.paper-sim-sine]           # ... and for one base scenario's runs
+    "initial.q" = [-1.0471975511965976, 0.3490658503988659, 0.5235987755982989]
 
     [[design]]                              # a grid: the Cartesian product of the values
     grid = { "plant.flow_gain_scale" = [0.8, 1.0, 1.2], "payload.masses" = [[0.0], [20.0]] }
@@ -129,7 +131,8 @@ class SuccessSection:
 
 @dataclass(frozen=True)
 class ReportSection:
-    heatmaps: tuple[tuple[str, ...], ...] = field((), doc="pairs of parameter columns; default: the first two swept")
+    heatmaps: tuple[tuple[str, ...], ...] = field((), doc="[x, y] or [x, y, design] parameter columns; "
+                                                      "default: the first two swept")
     worst: int = field(5, ge=0, le=100, doc="worst cases listed per controller")
     metrics: tuple[str, ...] = field((), doc="metric columns drawn; default: every numeric metric")
 
@@ -143,6 +146,7 @@ class StudyFile:
     seed: int = field(0, ge=0, doc="seed of the random designs")
     keep: str = field("none", choices=KEEP, doc="also save these runs' result folders")
     set: dict = field(default_factory=dict, doc="scenario keys for every run")
+    scenario_set: dict = field(default_factory=dict, doc="base scenario -> scenario keys for its runs only")
     design: tuple[Design, ...] = field((), doc="[[design]] blocks; none: one case per base scenario")
     success: SuccessSection = field(default_factory=SuccessSection)
     report: ReportSection = field(default_factory=ReportSection)
@@ -317,12 +321,18 @@ def load_study(name_or_path: str | Path, extra_set: Mapping[str, Any] | None = N
     if len(set(sf.controllers)) != len(sf.controllers):
         raise ScenarioError(f"controllers: listed twice in {list(sf.controllers)!r}")
     for pair in sf.report.heatmaps:
-        if len(pair) != 2:
-            raise ScenarioError(f"report.heatmaps: each entry names two parameter columns, got {list(pair)!r}")
+        if len(pair) not in (2, 3):
+            raise ScenarioError(f"report.heatmaps: each entry names two parameter columns (and a design), "
+                                f"got {list(pair)!r}")
     base_set = {**STUDY_DEFAULTS, **flatten_keys(sf.set), **dict(extra_set or {})}
     if "controller.name" in base_set:
         raise ScenarioError("set.controller.name: the controllers are listed in `controllers`")
 
+    for scen, keys in sf.scenario_set.items():
+        if scen not in sf.scenarios:
+            raise ScenarioError(f"scenario_set.{scen}: not one of the study's scenarios ({', '.join(sf.scenarios)})")
+        if not isinstance(keys, Mapping):
+            raise ScenarioError(f"scenario_set.{scen}: expected a table of scenario keys, got {keys!r}")
     designs = sf.design or (Design(),)
     study_dir = path.resolve().parent
     cases, seen = [], {}
@@ -341,7 +351,7 @@ def load_study(name_or_path: str | Path, extra_set: Mapping[str, Any] | None = N
             for g in gpoints:
                 for r in rpoints:
                     params = dict(zip(gkeys + rkeys, g + r, strict=True))
-                    overrides = {**base_set, **params}
+                    overrides = {**base_set, **flatten_keys(sf.scenario_set.get(scen, {})), **params}
                     try:
                         sc = load_scenario(source, overrides={**overrides, "controller.name": sf.controllers[0]})
                     except ScenarioError as exc:
