@@ -5,7 +5,7 @@ STAMP  := $(VENV)/.installed
 ONLY   ?=
 OUT    ?= out
 
-.PHONY: setup test demo bench reproduce urdf clean
+.PHONY: setup test demo bench reproduce studies urdf clean
 
 setup: $(STAMP)
 
@@ -26,6 +26,9 @@ bench: $(STAMP)
 
 reproduce: $(STAMP)
 	$(PY) tools/reproduce.py
+
+studies: $(STAMP)
+	$(PY) tools/studies.py --jobs $(or $(JOBS),2)
 
 urdf: $(STAMP)
 	$(PY) -m hydroarm.urdf.generate

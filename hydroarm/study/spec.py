@@ -356,7 +356,8 @@ def load_study(name_or_path: str | Path, extra_set: Mapping[str, Any] | None = N
                         sc = load_scenario(source, overrides={**overrides, "controller.name": sf.controllers[0]})
                     except ScenarioError as exc:
                         shown = ", ".join(f"{k} = {v!r}" for k, v in params.items()) or "no parameters"
-                        raise ScenarioError(f"{where} case ({scen}, {shown}): {exc}") from None
+                        head = f"{where} case" if sf.design else "case"
+                        raise ScenarioError(f"{head} ({scen}, {shown}): {exc}") from None
                     cid = case_digest(sc.to_dict())
                     if cid in seen:
                         continue  # the same scenario twice (e.g. a grid value equal to the default): run once
