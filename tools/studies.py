@@ -29,30 +29,35 @@ def _score(r, metric):
     return float(v) if r["status"] == "completed" and v is not None else math.inf
 
 
-def flow_gain_margin(rows, controller, scenario=None, key="plant.flow_gain_scale", design="grid"):
-    """(lowest, highest) flow-gain scale such that every run of ``controller`` at each grid value from
-    1.0 out to it completed; None where even 1.0 fails."""
-    rs = [r for r in rows if r["controller"] == controller and r["design"] == design
-          and (scenario is None or r["scenario"] == scenario)]
+def flow_gain_margin(rows, controller, ok, scenario=None, key="plant.flow_gain_scale", design="grid"):
+    """(lowest, highest, first failing) flow-gain scale such that ``ok(row)`` holds for every run of
+    ``controller`` at each grid value from 1.0 out to it; None where 1.0 itself fails."""
     by = defaultdict(list)
-    for r in rs:
-        by[r[key]].append(r["status"] == "completed")
-    values = sorted(by)
-    ok = {v: all(by[v]) for v in values}
-    if not ok.get(1.0, False):
+    for r in rows:
+        if r["controller"] == controller and r["design"] == design and scenario in (None, r["scenario"]):
+            by[r[key]].append(ok(r))
+    good = {v: all(x) for v, x in by.items()}
+    if not good.get(1.0, False):
         return None
     hi = 1.0
-    for v in [v for v in values if v > 1.0]:
-        if not ok[v]:
+    for v in sorted(v for v in good if v > 1.0):
+        if not good[v]:
             break
         hi = v
     lo = 1.0
-    for v in sorted([v for v in values if v < 1.0], reverse=True):
-        if not ok[v]:
+    for v in sorted((v for v in good if v < 1.0), reverse=True):
+        if not good[v]:
             break
         lo = v
-    first_fail = next((v for v in values if v > hi and not ok[v]), None)
+    first_fail = next((v for v in sorted(good) if v > hi and not good[v]), None)
     return lo, hi, first_fail
+
+
+def _margin_cell(m) -> str:
+    if m is None:
+        return "fails at 1.0"
+    lo, hi, ff = m
+    return f"{lo:g} – {hi:g}" + (f" (not at {ff:g})" if ff is not None else "")
 
 
 def paper_order_share(rows, metric):
@@ -96,18 +101,19 @@ def _findings(name, study, rows):
     ctrls = list(study.controllers)
     L = [f"### Findings ({name}, computed from the table)", ""]
     if name == "robustness":
-        L += ["Flow-gain margin (grid design: every run at every flow-gain scale from 1.0 out to the bound "
-              "completed, all payloads; the first scale where a run did not complete in brackets):", "",
-              "| controller | " + " | ".join(study.file.scenarios) + " |", "|---|" + "---|" * len(study.file.scenarios)]
+        scen = list(study.file.scenarios)
+        L += ["Flow-gain margin: the range of plant flow-gain scales (grid design, every payload) over which "
+              "every run from 1.0 out completed, and over which every run also succeeded "
+              f"(`{metric}` ≤ {thr:g}); in brackets the first grid value where one did not:", "",
+              "| controller | " + " | ".join(f"{s}: completes | {s}: succeeds" for s in scen) + " |",
+              "|---|" + "---|---|" * len(scen)]
+        done = lambda r: r["status"] == "completed"  # noqa: E731
+        good = lambda r: _score(r, metric) <= thr  # noqa: E731
         for c in ctrls:
             cells = []
-            for s in study.file.scenarios:
-                m = flow_gain_margin(rows, c, s)
-                if m is None:
-                    cells.append("fails at 1.0")
-                else:
-                    lo, hi, ff = m
-                    cells.append(f"{lo:g} – {hi:g}" + (f" (fails at {ff:g})" if ff is not None else ""))
+            for s in scen:
+                cells += [_margin_cell(flow_gain_margin(rows, c, done, s)),
+                          _margin_cell(flow_gain_margin(rows, c, good, s))]
             L.append(f"| {c} | " + " | ".join(cells) + " |")
         L.append("")
     full, best, n = paper_order_share(rows, metric)
@@ -167,7 +173,8 @@ def main(argv=None) -> int:
         if outcome.interrupted:
             print("interrupted; run again to resume", file=sys.stderr)
             return 130
-        timing.append((name, outcome.ran, outcome.skipped, time.perf_counter() - t0))
+        busy = sum(r.get("wall_s") or 0.0 for r in outcome.rows) / args.jobs
+        timing.append((name, outcome.ran, outcome.skipped, time.perf_counter() - t0, busy))
         figs = DOCS / "img" / "studies" / name
         report = write_report(d, figures_dir=figs, title=f"Study `{name}`")
         rel = Path(__import__("os").path.relpath(figs.resolve(), d.resolve()))
@@ -186,8 +193,11 @@ def main(argv=None) -> int:
         "here (set `duration = 20.0` in the file's `[set]` for the paper's length). The flow-gain error is "
         "the same on all three valves (`plant.flow_gain_scale`).",
         "",
-        "This run: " + "; ".join(f"`{n}` {ran} runs ({sk} reused) in {w / 60:.1f} min" for n, ran, sk, w in timing)
-        + f", {args.jobs} workers, Python {platform.python_version()}, {time.strftime('%Y-%m-%d')}.",
+        "Time: " + "; ".join(f"`{n}` {ran + sk} runs, {b / 60:.1f} min of run time per worker"
+                             + (f" ({sk} runs reused from an earlier `make studies`)" if sk else
+                                f", {w / 60:.1f} min in all") for n, ran, sk, w, b in timing)
+        + f"; {args.jobs} workers, Python {platform.python_version()}, {time.strftime('%Y-%m-%d')} (run times "
+        "measured while other work shared the 2 cores).",
         "",
     ]
     discussion = DOCS / "studies-discussion.md"

@@ -185,11 +185,11 @@ class _Progress:
 
     def __init__(self, total: int, initial: int, desc: str, enabled: bool, quiet_interval: float = 30.0):
         self.bar = None
+        self.tty = tty = sys.stderr.isatty()
         if not enabled:
             return
         from tqdm import tqdm
 
-        tty = sys.stderr.isatty()
         self.bar = tqdm(total=total, initial=initial, desc=desc, unit="run", dynamic_ncols=True,
                         file=sys.stderr if tty else _Lines(sys.stderr), mininterval=0.5 if tty else quiet_interval,
                         maxinterval=quiet_interval if not tty else 10.0, ascii=not tty, smoothing=0.1)
@@ -197,9 +197,9 @@ class _Progress:
     def done(self, row: dict, label: str) -> None:
         if row["status"] != "completed":
             line = f"  {row['status']}: {label}: {row['message']}"
-            if self.bar is not None:
+            if self.bar is not None and self.tty:
                 self.bar.write(line, file=sys.stderr)
-            else:
+            else:  # off a terminal the bar is plain lines: no need to clear it
                 print(line, file=sys.stderr, flush=True)
         if self.bar is not None:
             self.bar.update(1)

@@ -181,34 +181,39 @@ def _win_figure(controllers, matrix, path: Path) -> Path:
 
 
 def _heatmap(rows, controllers, px, py, metric, threshold, path: Path) -> Path:
+    """Success rate over (px, py) cells, one panel per controller, one row of panels per base scenario."""
     plt = _plt()
     xi, xl = _categories([r.get(px) for r in rows])
     yi, yl = _categories([r.get(py) for r in rows])
-    n = len(controllers)
-    fig, axes = plt.subplots(1, n, figsize=(0.55 * len(xl) * n + 2.5 * n, 0.4 * len(yl) + 2.2), squeeze=False)
-    for ax, c in zip(axes[0], controllers, strict=True):
-        ok = np.zeros((len(yl), len(xl)))
-        tot = np.zeros_like(ok)
-        div = np.zeros_like(ok)
-        for r, i, j in zip(rows, yi, xi, strict=True):
-            if r["controller"] != c or i is None or j is None:
-                continue
-            tot[i, j] += 1
-            ok[i, j] += _succeeded(r, metric, threshold)
-            div[i, j] += r.get("status") != "completed"
-        rate = np.where(tot > 0, ok / np.maximum(tot, 1), np.nan)
-        im = ax.imshow(rate, vmin=0, vmax=1, cmap="RdYlGn", origin="lower", aspect="auto")
-        for i in range(len(yl)):
-            for j in range(len(xl)):
-                if tot[i, j] and div[i, j]:
-                    ax.text(j, i, f"{int(div[i, j])}/{int(tot[i, j])}", ha="center", va="center", fontsize=7)
-        ax.set_xticks(range(len(xl)), xl, rotation=60, fontsize=7)
-        ax.set_yticks(range(len(yl)), yl, fontsize=7)
+    scenarios = list(dict.fromkeys(r["scenario"] for r in rows))
+    n, m = len(controllers), len(scenarios)
+    fig, axes = plt.subplots(m, n, figsize=(0.55 * len(xl) * n + 2.5 * n, (0.4 * len(yl) + 2.0) * m),
+                             squeeze=False)
+    for row_axes, scen in zip(axes, scenarios, strict=True):
+        for ax, c in zip(row_axes, controllers, strict=True):
+            ok = np.zeros((len(yl), len(xl)))
+            tot = np.zeros_like(ok)
+            div = np.zeros_like(ok)
+            for r, i, j in zip(rows, yi, xi, strict=True):
+                if r["controller"] != c or r["scenario"] != scen or i is None or j is None:
+                    continue
+                tot[i, j] += 1
+                ok[i, j] += _succeeded(r, metric, threshold)
+                div[i, j] += r.get("status") != "completed"
+            rate = np.where(tot > 0, ok / np.maximum(tot, 1), np.nan)
+            im = ax.imshow(rate, vmin=0, vmax=1, cmap="RdYlGn", origin="lower", aspect="auto")
+            for i in range(len(yl)):
+                for j in range(len(xl)):
+                    if tot[i, j] and div[i, j]:
+                        ax.text(j, i, f"{int(div[i, j])}/{int(tot[i, j])}", ha="center", va="center", fontsize=7)
+            ax.set_xticks(range(len(xl)), xl, rotation=60, fontsize=7)
+            ax.set_yticks(range(len(yl)), yl, fontsize=7)
+            ax.set_title(f"{c}" + (f" — {scen}" if m > 1 else ""), fontsize=8)
+        row_axes[0].set_ylabel(py, fontsize=8)
+    for ax in axes[-1]:
         ax.set_xlabel(px, fontsize=8)
-        ax.set_title(c, fontsize=9)
-    axes[0][0].set_ylabel(py, fontsize=8)
-    fig.colorbar(im, ax=list(axes[0]), label="success rate", shrink=0.9)
-    fig.suptitle(f"success ({metric} ≤ {threshold:g}); text: runs not completed / runs", fontsize=9)
+    fig.colorbar(im, ax=list(axes.flat), label="success rate", shrink=0.9)
+    fig.suptitle(f"success ({metric} ≤ {threshold:g}); text: runs not completed / runs", fontsize=9, y=1.0)
     fig.savefig(path, dpi=100, bbox_inches="tight")
     plt.close(fig)
     return path
@@ -328,7 +333,7 @@ def write_report(directory: str | Path, figures_dir: str | Path | None = None, t
               "brackets the share that did not complete.", ""]
         for dname in designs:
             drows = [r for r in rows if r["design"] == dname]
-            for p in _swept(drows, params):
+            for p in [q for q in _swept(drows, params) if q != "seed"]:  # a seed is a replicate, not a parameter
                 idx, labels = _categories([r.get(p) for r in drows])
                 head = f"`{p}`" + (f" (design `{dname}`)" if len(designs) > 1 else "")
                 L += [f"{head}:", "", "| controller | " + " | ".join(labels) + " |", "|---|" + "---|" * len(labels)]
