@@ -363,8 +363,17 @@ def load_study(name_or_path: str | Path, extra_set: Mapping[str, Any] | None = N
                         continue  # the same scenario twice (e.g. a grid value equal to the default): run once
                     seen[cid] = True
                     cases.append(Case(cid, len(cases), scen, source, label, params, overrides, sc.seed))
-    for ctrl in sf.controllers[1:]:  # keys that only one controller rejects (its gains)
-        load_scenario(cases[0].scenario_path, overrides={**cases[0].overrides, "controller.name": ctrl})
+    from hydroarm.errors import HydroarmError
+    from hydroarm.sim import build_controller, build_plant
+
+    for ctrl in sf.controllers:  # what only building tells (gain names, a controller's own bounds, the URDF)
+        sc = load_scenario(cases[0].scenario_path, overrides={**cases[0].overrides, "controller.name": ctrl})
+        try:
+            build_controller(sc)
+            if ctrl == sf.controllers[0]:
+                build_plant(sc)
+        except HydroarmError as exc:
+            raise ScenarioError(f"{ctrl} on the first case ({cases[0].scenario}): {exc}") from None
     return Study(sf, path, text, tuple(cases))
 
 

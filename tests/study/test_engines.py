@@ -228,3 +228,22 @@ def test_resume_after_sigint_and_a_changed_case_reruns_alone(tmp_path):
     assert {r["run_id"].rsplit("-", 1)[0] for r in new} == added
     table = load_table(out)
     assert len(table) == n and not gone & {r["case_id"] for r in table}
+
+
+def test_a_run_that_raises_is_an_error_row(tmp_path):
+    """A gain only the controller rejects (K2 must be > 0) in one case: that case's row says so."""
+    p = tmp_path / "s.toml"
+    p.write_text("""
+name = "raises"
+scenarios = ["paper-sim-sine"]
+controllers = ["bsmc"]
+[set]
+duration = 0.05
+[[design]]
+grid = { "controller.gains.K2" = [[40.0, 40.0, 40.0], [-5.0, 40.0, 40.0], [30.0, 20.0, 10.0]] }
+""")
+    outcome = run_study(load_study(p), tmp_path / "out", jobs=1, progress=False)
+    assert [r["status"] for r in outcome.rows] == ["completed", "error", "completed"]
+    assert "K2[0]" in outcome.rows[1]["message"] and "ParameterError" in outcome.rows[1]["message"]
+    # an error is a finished row: not run again
+    assert run_study(load_study(p), tmp_path / "out", jobs=1, progress=False).ran == 0

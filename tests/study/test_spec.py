@@ -34,6 +34,7 @@ duration = 0.2
      ["design[0].random.x.std", ">= 0", "-1"]),
     ('[[design]]\nrandom."plant.flow_gain_scale" = { dist = "uniform", low = 0.5, high = 1.0 }\n',
      ["samples"]),
+    ('[[design]]\ngrid = { "controller.gains.nonsense" = [1.0] }\n', ["bsmc", "unknown gain", "nonsense"]),
 ])
 def test_errors_name_field_and_value(tmp_path, extra, words, capsys):
     p = tmp_path / "s.toml"
