@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -156,11 +157,13 @@ def test_metrics_rows_match_a_direct_run(tmp_path):
     assert row["payload.masses_2"] == case.params["payload.masses"][1]
 
 
-def test_diverging_case_is_a_row_and_the_study_finishes(tmp_path):
+def test_diverging_case_is_a_row_and_the_study_finishes(tmp_path, capsys):
     p = write_study(tmp_path, samples=1, extra=DIVERGING)
     p.write_text(p.read_text().replace('seed = 11\n', 'seed = 11\nkeep = "failed"\n', 1))
     out = tmp_path / "out"
     assert main(["study", "run", str(p), "--out", str(out), "--jobs", "2", "--no-progress"]) == 0
+    err = capsys.readouterr().err
+    assert err.count("diverged: paper-sim-sine [") == 2  # one line per failed run
     rows = load_table(out)
     absurd = [r for r in rows if r["design"] == "absurd"]
     assert len(absurd) == 2 and all(r["status"] == "diverged" for r in absurd)
@@ -202,6 +205,7 @@ def test_resume_after_sigint_and_a_changed_case_reruns_alone(tmp_path):
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
     assert "interrupted" in err
+    assert re.search(r"engines:.* 0/60 ", err), err  # the bar, as plain lines off a terminal
     first = _rows_log(out)
     assert 8 <= len(first) < n
     partial = load_table(out)  # the table was written with every finished row
