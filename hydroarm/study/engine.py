@@ -75,7 +75,7 @@ def run_one(task: dict) -> dict:
             row["status"], row["message"] = "diverged", str(exc)
         if res is not None:
             row.update(flatten_metrics(res.metrics()))
-    except Exception as exc:  # a run's own failure is a row, never a crashed study
+    except Exception as exc:  # noqa: BLE001 — a run's own failure is a row, never a crashed study
         row["status"] = "error"
         row["message"] = f"{type(exc).__name__}: {exc}".splitlines()[0][:500]
         row["traceback"] = traceback.format_exc(limit=6)[-2000:]
