@@ -24,7 +24,6 @@ y positive. For joints 1–2 that turns q positive; for joint 3 it extends the c
 from __future__ import annotations
 
 import dataclasses
-import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -40,15 +39,6 @@ from hydroarm.actuators.servo_valve import ServoValve
 from hydroarm.actuators.supply import Supply
 
 from hydroarm.errors import ParameterError
-
-#: Joint 3 limits the hinge covers [rad] (docs/parameters.md): 10° … 160°.
-PAPER_Q3_LIMITS = (math.radians(10.0), math.radians(160.0))
-#: Hinge distances [m] (docs/parameters.md): d1 on the upper arm, d2 on the forearm.
-PAPER_HINGE_D1 = 0.30
-PAPER_HINGE_D2 = 0.075
-#: Spool natural frequency [rad/s] used by ``paper(spool_dynamics=True)``: 80 Hz.
-SPOOL_NATURAL_FREQUENCY = 2.0 * math.pi * 80.0
-
 
 class ControlTerms(NamedTuple):
     """Eq. 15–16 terms per joint, each shape (3,)."""
@@ -122,28 +112,24 @@ class ArmActuators(v.Replaceable):
 
     # ------------------------------------------------------------------ construction
     @classmethod
-    def paper(cls, spool_dynamics: bool = False) -> ArmActuators:
-        """The paper's nominal actuators (Table 4, Sec. 4) with hydroarm's documented choices.
+    def from_file(cls, path, overrides: dict | None = None, where: str | None = None) -> ArmActuators:
+        """The actuators of a hydraulics file (:mod:`hydroarm.actuators.hydraulics`), with
+        overrides given as the file's tables (``{"joint3": {"flow_gain_scale": 1.3}}``)."""
+        from hydroarm.actuators.hydraulics import load_hydraulics, to_actuators
 
-        ``spool_dynamics=True`` gives every valve an 80 Hz, ζ = 0.7 second-order spool (Eq. 13)
-        instead of the paper's static x_v = u (Eq. 14).
+        return to_actuators(load_hydraulics(path, overrides, where), str(path))
+
+    @classmethod
+    def paper(cls, spool_dynamics: bool = False) -> ArmActuators:
+        """The paper's actuators (Table 4, Sec. 4): the shipped ``urdf/hydroarm.hydraulics.toml``.
+
+        ``spool_dynamics=True`` gives every valve the file's second-order spool (Eq. 13, 80 Hz,
+        ζ = 0.7) instead of the paper's static x_v = u (Eq. 14).
         """
-        linkage = HingeLinkage.covering(*PAPER_Q3_LIMITS, PAPER_HINGE_D1, PAPER_HINGE_D2)
-        stroke = linkage.stroke_between(*PAPER_Q3_LIMITS)
-        wv = SPOOL_NATURAL_FREQUENCY if spool_dynamics else 0.0
-        rot = ServoValve.paper_rotary().replace(spool_natural_frequency=wv)
-        return cls(
-            supply=Supply(),
-            fluid=Fluid(),
-            relief=ReliefValve(),
-            joint_1=RotaryActuator.paper_joint_1(),
-            joint_2=RotaryActuator.paper_joint_2(),
-            joint_3=Cylinder(stroke=stroke),
-            linkage=linkage,
-            valve_1=rot,
-            valve_2=rot,
-            valve_3=ServoValve.paper_cylinder().replace(spool_natural_frequency=wv),
-        )
+        from hydroarm import urdf
+
+        return cls.from_file(urdf.hydraulics_path(urdf.PAPER_HYDRAULICS),
+                             {"valve_dynamics": True} if spool_dynamics else None)
 
     def replace(self, **changes: object) -> ArmActuators:
         """A modified plant. Keys are this class's fields (``fluid=Fluid(...)``), a component

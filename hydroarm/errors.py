@@ -28,6 +28,10 @@ class ScenarioError(HydroarmError, ValueError):
     """A scenario or rig configuration names a bad field or value."""
 
 
+class MachineError(HydroarmError, ValueError):
+    """An arm and its hydraulics do not fit together (an actuator cannot reach a joint limit)."""
+
+
 class MeasurementError(HydroarmError, ValueError):
     """A measurement given to a controller is not finite or has the wrong shape."""
 

@@ -8,11 +8,15 @@ from __future__ import annotations
 
 from pathlib import Path
 
-__all__ = ["DEFAULT", "VARIANTS", "path"]
+__all__ = ["DEFAULT", "HYDRAULICS", "PAPER_HYDRAULICS", "VARIANTS", "hydraulics_path", "path"]
 
 _HERE = Path(__file__).resolve().parent
 DEFAULT = "hydroarm.urdf"
 VARIANTS = ("hydroarm.urdf", "hydroarm_point_mass.urdf", "hydroarm_realistic.urdf")
+#: The paper's hydraulics (actuators/hydraulics.py reads it; values in docs/parameters.md).
+PAPER_HYDRAULICS = "hydroarm.hydraulics.toml"
+#: The hydraulics file of each shipped variant: all three share the paper's kinematics and actuators.
+HYDRAULICS = {name: PAPER_HYDRAULICS for name in VARIANTS}
 
 
 def path(name: str = DEFAULT) -> Path:
@@ -22,4 +26,15 @@ def path(name: str = DEFAULT) -> Path:
         from hydroarm.errors import UrdfError
 
         raise UrdfError(f"no shipped URDF named {name!r}; valid names: {', '.join(VARIANTS)}")
+    return p
+
+
+def hydraulics_path(name: str = PAPER_HYDRAULICS) -> Path:
+    """Absolute path of a shipped hydraulics file (one of the values of :data:`HYDRAULICS`)."""
+    p = _HERE / name
+    if name not in set(HYDRAULICS.values()) or not p.is_file():
+        from hydroarm.errors import ScenarioError
+
+        raise ScenarioError(f"no shipped hydraulics file named {name!r}; valid names: "
+                            f"{', '.join(sorted(set(HYDRAULICS.values())))}")
     return p

@@ -27,10 +27,24 @@ from hydroarm.actuators.kernel import I_A1, I_A2, NA, actuator_positions, actuat
 from hydroarm.sim._rigid import forward_dynamics_ws, rnea
 
 
+@njit(cache=True, inline="always")
+def _stop_torque(depth, v, k, c, d0):
+    """Torque of an end stop penetrated by ``depth`` > 0 [rad] at inward speed ``v`` [rad/s]:
+    k d0 P(s) + c w(s) v with s = depth / d0, P(s) = s²/2 below s = 1 and s − 1/2 above, and
+    w(s) = s² (3 − 2 s) below s = 1 and 1 above. Zero with zero slope at contact (C¹ in the
+    state), a spring of stiffness k and a damper c once deeper than d0."""
+    s = depth / d0
+    if s < 1.0:
+        return k * d0 * 0.5 * s * s + c * s * s * (3.0 - 2.0 * s) * v
+    return k * (depth - 0.5 * d0) + c * v
+
+
 @njit(cache=True)
 def evaluate(xs, u, prm, fric, spool, qs, vs, tau, dh):
     """qs, vs ← xs's q, q̇; tau ← actuator torque minus viscous joint friction and end-stop torque;
-    dh ← dp (and dxs). ``fric`` = [b (3), q_min (3), q_max (3), k_stop, c_stop] (see Plant)."""
+    dh ← dp (and dxs). ``fric`` = [b (3), q_min (3), q_max (3), k_stop, c_stop, d_stop]: joint
+    friction [N·m·s/rad], the stops [rad], stop stiffness [N·m/rad], damping [N·m·s/rad] and
+    onset depth [rad] (:func:`_stop_torque`; k_stop = 0: no stops)."""
     for i in range(3):
         qs[i] = xs[i]
         vs[i] = xs[3 + i]
@@ -38,14 +52,16 @@ def evaluate(xs, u, prm, fric, spool, qs, vs, tau, dh):
     actuator_torques(qs, vs, p, prm, tau)
     k_stop = fric[9]
     c_stop = fric[10]
+    d_stop = fric[11]
     for i in range(3):
         tau[i] -= fric[i] * vs[i]
-        lo = qs[i] - fric[3 + i]
-        hi = qs[i] - fric[6 + i]
-        if lo < 0.0:  # mechanical end stop: stiff spring, damper only while pressing in
-            tau[i] -= k_stop * lo + (c_stop * vs[i] if vs[i] < 0.0 else 0.0)
-        elif hi > 0.0:
-            tau[i] -= k_stop * hi + (c_stop * vs[i] if vs[i] > 0.0 else 0.0)
+        if k_stop > 0.0:
+            lo = fric[3 + i] - qs[i]
+            hi = qs[i] - fric[6 + i]
+            if lo > 0.0:  # mechanical end stop, pushing towards +q
+                tau[i] += _stop_torque(lo, -vs[i], k_stop, c_stop, d_stop)
+            elif hi > 0.0:
+                tau[i] -= _stop_torque(hi, vs[i], k_stop, c_stop, d_stop)
     if spool:
         pressure_rates(qs, vs, p, xs[12:15], prm, dh[0:6])
         spool_rates(xs[12:18], u, prm, dh[6:12])
@@ -135,10 +151,11 @@ def rk4_steps(x, u, dt, n, prm, fric, spool, body):
 
 
 @njit(cache=True)
-def sample_terms(x, prm, fric, spool, body, nominal, out):
+def sample_terms(x, prm, fric, spool, body, nominal, nominal_prm, out):
     """out (3, 3) ← rows: τ (actuator torque minus friction and end stops) [N·m], x3 = A1 P1 −
-    A2 P2 [N·m or N], and the true load torque of Eq. 2, d = M̂ q̈ + Ĉ q̇ + Ĝ − J_a x3 [N·m]
-    (q̈ from the plant ``body`` under τ; M̂, Ĉ, Ĝ from the ``nominal`` body, RNEA)."""
+    A2 P2 [N·m or N], and the true load torque of Eq. 2, d = M̂ q̈ + Ĉ q̇ + Ĝ − Ĵ_a x̂3 [N·m]
+    (q̈ from the plant ``body`` under τ; M̂, Ĉ, Ĝ from the ``nominal`` body, RNEA; Ĵ_a and
+    x̂3 = Â1 P1 − Â2 P2 from the nominal actuators ``nominal_prm``, the pressures the plant's)."""
     qs = np.empty(3)
     vs = np.empty(3)
     tau = np.empty(3)
@@ -148,25 +165,26 @@ def sample_terms(x, prm, fric, spool, body, nominal, out):
     forward_dynamics_ws(body, qs, vs, tau, qdd, np.zeros(66))
     y = np.empty(3)
     ja = np.empty(3)
-    actuator_positions(qs, prm, y, ja)
+    actuator_positions(qs, nominal_prm, y, ja)
     tau_nom = np.empty(3)
     rnea(nominal, qs, vs, qdd, True, tau_nom)
     for i in range(3):
         b = i * NA
-        x3 = prm[b + I_A1] * x[6 + 2 * i] - prm[b + I_A2] * x[7 + 2 * i]
+        p1 = x[6 + 2 * i]
+        p2 = x[7 + 2 * i]
         out[0, i] = tau[i]
-        out[1, i] = x3
-        out[2, i] = tau_nom[i] - ja[i] * x3
+        out[1, i] = prm[b + I_A1] * p1 - prm[b + I_A2] * p2
+        out[2, i] = tau_nom[i] - ja[i] * (nominal_prm[b + I_A1] * p1 - nominal_prm[b + I_A2] * p2)
 
 
 @njit(cache=True)
 def state_within(x, v_bound, p_bound):
-    """True if every entry of x is finite, |q̇| <= v_bound and |p| <= p_bound."""
+    """True if every entry of x is finite, |q̇_i| <= v_bound[i] (3,) and |p| <= p_bound."""
     for j in range(x.size):
         if not math.isfinite(x[j]):
             return False
-    for j in range(3, 6):
-        if abs(x[j]) > v_bound:
+    for j in range(3):
+        if abs(x[3 + j]) > v_bound[j]:
             return False
     for j in range(6, 12):
         if abs(x[j]) > p_bound:

@@ -17,16 +17,21 @@ from hydroarm.sim import _rigid, _rk4
 __all__ = ["Plant", "integrate_reference", "rk4_rigid"]
 
 
-#: End stops at the joint limits (docs/parameters.md): stiffness [N·m/rad] and damping [N·m·s/rad].
-#: ω = sqrt(k / J) ≈ 700 [rad/s] for joint 3 without payload, so RK4 at 1e-4 s is far from its bound.
+#: End stops at the joint limits (docs/parameters.md): stiffness [N·m/rad], damping [N·m·s/rad]
+#: and the onset depth [rad] over which both blend in (C¹ at contact, so RK4 keeps its order
+#: through an impact). ω = sqrt(k / J) ≈ 700 [rad/s] for joint 3 without payload, so RK4 at
+#: 1e-4 s is far from its bound.
 STOP_STIFFNESS = 1.0e5
 STOP_DAMPING = 300.0
+STOP_ONSET = 2.0e-3
 
 
 class Plant:
     """Rigid arm + actuators. ``arm`` is a :class:`hydroarm.arm.Arm`, ``actuators`` an
     :class:`hydroarm.actuators.ArmActuators`; ``joint_friction`` extra viscous friction
-    [N·m·s/rad]. The joint limits of the arm are mechanical end stops (stiff spring + damper)."""
+    [N·m·s/rad]. The joint limits of the arm are mechanical end stops: past a limit by δ [rad],
+    the stop pushes back with k δ0 P(δ/δ0) + c w(δ/δ0) q̇_in (``_rk4._stop_torque``), a spring and
+    a damper that blend in over the onset depth δ0 so that the torque is C¹ at contact."""
 
     def __init__(self, arm, actuators, joint_friction=(0.0, 0.0, 0.0), stops: bool = True,
                  dynamics: str = "compiled") -> None:
@@ -39,7 +44,8 @@ class Plant:
         self.actuators = actuators
         self.prm = np.ascontiguousarray(actuators.packed_params, dtype=np.float64)
         k, c = (STOP_STIFFNESS, STOP_DAMPING) if stops else (0.0, 0.0)
-        self.fric = np.concatenate([np.asarray(joint_friction, float), arm.lower_limits, arm.upper_limits, [k, c]])
+        self.fric = np.concatenate([np.asarray(joint_friction, float), arm.lower_limits, arm.upper_limits,
+                                    [k, c, STOP_ONSET]])
         self.spool = actuators.n_spool_states > 0
         self.n = 12 + actuators.n_spool_states
         self._xs = np.zeros(self.n)
@@ -82,10 +88,14 @@ class Plant:
         """:meth:`torques` in plain numpy on the actuator layer's reference implementation."""
         q, v = np.asarray(x[0:3], float), np.asarray(x[3:6], float)
         tau = self.actuators.joint_torques_reference(q, v, x[6:12]) - self.fric[0:3] * v
-        k, c = self.fric[9], self.fric[10]
-        lo, hi = q - self.fric[3:6], q - self.fric[6:9]
-        tau -= np.where(lo < 0, k * lo + np.where(v < 0, c * v, 0.0), 0.0)
-        tau -= np.where(hi > 0, k * hi + np.where(v > 0, c * v, 0.0), 0.0)
+        k, c, d0 = self.fric[9], self.fric[10], self.fric[11]
+        if k == 0.0:
+            return tau
+        for depth, inward, sign in ((self.fric[3:6] - q, -v, 1.0), (q - self.fric[6:9], v, -1.0)):
+            s = np.maximum(depth, 0.0) / d0
+            spring = np.where(s < 1.0, k * d0 * s * s / 2.0, k * (depth - d0 / 2.0))  # k d0 P(s)
+            weight = np.where(s < 1.0, s * s * (3.0 - 2.0 * s), 1.0)  # w(s)
+            tau += sign * np.where(depth > 0.0, spring + c * weight * inward, 0.0)
         return tau
 
     def actuator_forces(self, x) -> np.ndarray:

@@ -29,24 +29,37 @@ SCENARIO_DIR = Path(__file__).resolve().parents[1] / "scenarios"
 REFERENCE_TYPES = ("joint-sine", "joint-step", "joint-sawtooth", "task-ellipse", "task-printed")
 
 
+_HYD_DOC = "overrides of the hydraulics file's [{0}] table, e.g. {{ flow_gain_scale = 1.3 }} (hydroarm.sim.machine)"
+
+
 @dataclass(frozen=True)
 class ArmSection:
-    """The plant's rigid arm."""
+    """The plant's rigid arm: its mass error (and ``urdf``, the older spelling of plant.urdf)."""
 
-    urdf: str = field("hydroarm.urdf", doc="shipped URDF name (hydroarm.urdf, ...) or a path")
+    urdf: str = field("hydroarm.urdf", doc="the plant's URDF when plant.urdf is empty (shipped name or path)")
     mass_scale: float = field(1.0, gt=0.0, doc="plant link masses and inertias × this (model error)")
 
 
 @dataclass(frozen=True)
 class PlantSection:
-    """The plant's hydraulics (differences from the nominal parameters the controller uses)."""
+    """The plant's machine: its URDF and hydraulics file, per-joint overrides, and model errors."""
 
+    urdf: str = field("", doc="the plant's URDF (shipped name or path); empty: arm.urdf")
+    hydraulics: str = field("", doc="hydraulics file; empty: <urdf stem>.hydraulics.toml beside the URDF, "
+                                    "else the shipped variant's, else the paper's")
     bulk_modulus_scale: float = field(1.0, gt=0.0, doc="plant β × this (model error)")
-    flow_gain_scale: float = field(1.0, gt=0.0, doc="plant valve k_q × this (model error)")
-    supply_bar: float = field(100.0, gt=0.0, unit="bar", doc="supply pressure Ps (Table 4)")
-    valve_dynamics: bool = field(False, doc="second-order spool dynamics instead of x_v ∝ u")
+    flow_gain_scale: float = field(1.0, gt=0.0, doc="every plant valve's k_q × this (model error)")
+    supply_bar: float | None = field(None, gt=0.0, unit="bar",
+                                     doc="supply pressure Ps (the relief keeps its ratio to Ps); none: the file's")
+    valve_dynamics: bool | None = field(None, doc="second-order spool dynamics instead of x_v ∝ u; none: the file's")
     joint_friction: tuple[float, ...] = field((0.0, 0.0, 0.0), length=3, ge=0.0, unit="N·m·s/rad",
                                               doc="extra viscous joint friction of the plant")
+    supply: dict = field(default_factory=dict, doc=_HYD_DOC.format("supply"))
+    fluid: dict = field(default_factory=dict, doc=_HYD_DOC.format("fluid"))
+    relief: dict = field(default_factory=dict, doc=_HYD_DOC.format("relief"))
+    joint1: dict = field(default_factory=dict, doc=_HYD_DOC.format("joint1"))
+    joint2: dict = field(default_factory=dict, doc=_HYD_DOC.format("joint2"))
+    joint3: dict = field(default_factory=dict, doc=_HYD_DOC.format("joint3"))
 
 
 @dataclass(frozen=True)
@@ -113,11 +126,21 @@ class ReferenceSection:
 
 @dataclass(frozen=True)
 class ControllerSection:
+    """The controller and its nominal machine (URDF without payload, hydraulics, overrides)."""
+
     name: str = field("afbsmc", doc="controller name (hydroarm.control.CONTROLLERS)")
     preset: str = field("hydroarm", doc="gain preset: paper-sim, paper-exp, hydroarm (docs/parameters.md)")
     gains: dict = field(default_factory=dict, doc="gain overrides, e.g. lambda = [60, 60, 50]")
     urdf: str = field("hydroarm.urdf", doc="the controller's nominal arm model (no payload)")
     voltage_limit: float = field(15.0, gt=0.0, unit="V", doc="valve command saturation (Sec. 4)")
+    hydraulics: str = field("", doc="the nominal hydraulics file; empty: the controller URDF's (as plant.hydraulics)")
+    xi_floor_pressure: float | None = field(None, gt=0.0, unit="Pa", doc="Remark 2's floor; none: the file's")
+    supply: dict = field(default_factory=dict, doc=_HYD_DOC.format("supply"))
+    fluid: dict = field(default_factory=dict, doc=_HYD_DOC.format("fluid"))
+    relief: dict = field(default_factory=dict, doc=_HYD_DOC.format("relief"))
+    joint1: dict = field(default_factory=dict, doc=_HYD_DOC.format("joint1"))
+    joint2: dict = field(default_factory=dict, doc=_HYD_DOC.format("joint2"))
+    joint3: dict = field(default_factory=dict, doc=_HYD_DOC.format("joint3"))
 
 
 @dataclass(frozen=True)
@@ -262,8 +285,20 @@ def _validate_semantics(sc: Scenario) -> None:
     if presets is not None and sc.controller.preset not in presets:
         raise ScenarioError(f"controller.preset: unknown preset {sc.controller.preset!r}; "
                             f"valid: {', '.join(sorted(presets))}")
+    _check_machines(sc)
     if sc.reference.type.startswith("task-"):
         _check_task_reachable(sc)
+
+
+def _check_machines(sc: Scenario) -> None:
+    """Both machines load (files, overrides, components) and each actuator covers its joint."""
+    from hydroarm.sim.machine import controller_machine, plant_machine
+
+    if sc.plant.urdf and sc.arm.urdf not in ("hydroarm.urdf", sc.plant.urdf):
+        raise ScenarioError(f"arm.urdf = {sc.arm.urdf!r} and plant.urdf = {sc.plant.urdf!r} disagree "
+                            f"(arm.urdf is the older spelling of plant.urdf: set one)")
+    plant_machine(sc)
+    controller_machine(sc)
 
 
 def _check_task_reachable(sc: Scenario) -> None:
@@ -275,7 +310,7 @@ def _check_task_reachable(sc: Scenario) -> None:
     from hydroarm.sim.reference import task_path
     from hydroarm.sim.simulate import resolve_urdf
 
-    arm = load_arm(resolve_urdf(sc.arm.urdf))
+    arm = load_arm(resolve_urdf(sc.plant.urdf or sc.arm.urdf))
     t = np.linspace(0.0, min(sc.duration, sc.reference.period), 97)
     p, _, _ = task_path(sc.reference, t)
     q = np.asarray(sc.initial.q, float)

@@ -2,10 +2,10 @@
 
 ``simulate(scenario, progress=True, viz=False)`` builds the plant (its own arm with the payload
 schedule and any model error, its own actuator parameters), the controller with its nominal model
-(the nominal URDF without payload and the paper's nominal actuators), the seeded sensor model and
-the reference, then runs. At each control sample t_k = k·dt_control: the payload is set for
-[t_k, t_k+1) (schedule times lie on the control grid, so changes fall exactly on step
-boundaries), the sensors measure, the controller computes u, the sample is logged, and the plant
+(the scenario's controller machine: its URDF without payload and its hydraulics, see
+:mod:`hydroarm.sim.machine`), the seeded sensor model and the reference, then runs. At each
+control sample t_k = k·dt_control: the payload is set for [t_k, t_k+1) (schedule times lie on
+the control grid, so changes fall exactly on step boundaries), the sensors measure, the controller computes u, the sample is logged, and the plant
 advances dt_control / dt_plant RK4 steps with u held. A NaN, an infinite value or a state past
 its physical bound stops the run with :class:`~hydroarm.errors.SimulationDiverged`; the result
 up to then is kept (``result.status == "diverged"``) and attached to the exception.
@@ -15,36 +15,36 @@ from __future__ import annotations
 
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
 from hydroarm import __version__
-from hydroarm.errors import ScenarioError, SimulationDiverged
+from hydroarm.errors import SimulationDiverged
 from hydroarm.sim import _rigid
 from hydroarm.sim._rk4 import sample_terms, state_within
+from hydroarm.sim.machine import controller_machine, plant_machine, resolve_urdf, resolved_scenario
 from hydroarm.sim.plant import Plant
 from hydroarm.sim.reference import evaluate_reference
 from hydroarm.sim.result import SERIES, Result
 from hydroarm.sim.sensors import SensorModel
 
-__all__ = ["build_controller", "build_plant", "resolve_urdf", "simulate"]
+__all__ = ["build_controller", "build_nominal", "build_plant", "divergence_bounds", "resolve_urdf", "simulate"]
 
-#: Physical bounds that stop a run (docs/parameters.md): |q̇| [rad/s] and pressure [Pa].
-VELOCITY_BOUND = 20.0
-PRESSURE_BOUND = 1.0e8
+#: Divergence bounds from the machine (docs/parameters.md): a run stops when a joint is faster
+#: than VELOCITY_BOUND_FACTOR × the largest unloaded speed its valve gives at supply pressure
+#: over the joint's range, or a chamber pressure exceeds PRESSURE_BOUND_FACTOR × the relief's
+#: cracking pressure (or anything is NaN / inf).
+VELOCITY_BOUND_FACTOR = 3.0
+PRESSURE_BOUND_FACTOR = 10.0
 
 
-def resolve_urdf(name: str) -> Path:
-    """A shipped URDF name (``hydroarm.urdf``) or a path."""
-    from hydroarm import urdf
+def divergence_bounds(plant) -> tuple[np.ndarray, float]:
+    """(|q̇| bound per joint (3,) [rad/s], |P| bound [Pa]) of a plant's machine."""
+    from hydroarm.actuators.hydraulics import joint_figures
 
-    if name in urdf.VARIANTS:
-        return urdf.path(name)
-    p = Path(name).expanduser()
-    if not p.is_file():
-        raise ScenarioError(f"URDF {name!r} is neither a shipped variant ({', '.join(urdf.VARIANTS)}) nor a file")
-    return p
+    figs = joint_figures(plant.actuators, plant.arm.lower_limits, plant.arm.upper_limits)
+    v = np.array([VELOCITY_BOUND_FACTOR * f.max_speed for f in figs])
+    return v, PRESSURE_BOUND_FACTOR * plant.actuators.relief.cracking_pressure
 
 
 def _scale_masses(arm, factor: float) -> None:
@@ -63,38 +63,29 @@ def _scale_masses(arm, factor: float) -> None:
 
 
 def build_plant(scenario) -> Plant:
-    """The plant of a scenario (its arm, with mass error, and its actuators, with parameter error)."""
-    from hydroarm.actuators import ArmActuators
-    from hydroarm.arm import load_arm
+    """The plant of a scenario: its machine (hydroarm.sim.machine: URDF, hydraulics, overrides,
+    checked), the arm's mass error, and the divergence bounds (``plant.bounds``)."""
+    m = plant_machine(scenario)
+    _scale_masses(m.arm, scenario.arm.mass_scale)
+    plant = Plant(m.arm, m.actuators, joint_friction=scenario.plant.joint_friction)
+    plant.bounds = divergence_bounds(plant)
+    return plant
 
-    arm = load_arm(resolve_urdf(scenario.arm.urdf), payload_kg=scenario.payload.masses[0])
-    _scale_masses(arm, scenario.arm.mass_scale)
-    pl = scenario.plant
-    acts = ArmActuators.paper(spool_dynamics=pl.valve_dynamics)
-    changes = {}
-    if pl.bulk_modulus_scale != 1.0:
-        changes["bulk_modulus"] = acts.fluid.bulk_modulus * pl.bulk_modulus_scale
-    if pl.flow_gain_scale != 1.0:
-        for i, v in enumerate(acts.valves, start=1):
-            changes[f"valve_{i}__flow_gain"] = v.flow_gain * pl.flow_gain_scale
-    if pl.supply_bar != 100.0:  # the relief cracks 10 % above supply, as for the paper's 100 bar
-        changes["supply_pressure"] = pl.supply_bar * 1e5
-        changes["cracking_pressure"] = 1.1 * pl.supply_bar * 1e5
-    if changes:
-        acts = acts.replace(**changes)
-    return Plant(arm, acts, joint_friction=pl.joint_friction)
+
+def build_nominal(scenario):
+    """(arm, actuators) of the controller's nominal machine (no payload), from the scenario."""
+    m = controller_machine(scenario)
+    return m.arm, m.actuators
 
 
 def build_controller(scenario, name: str | None = None):
     """The scenario's controller with its own nominal model (no payload, nominal actuators)."""
     from hydroarm import control
-    from hydroarm.actuators import ArmActuators
-    from hydroarm.arm import load_arm
 
     c = scenario.controller
-    model = load_arm(resolve_urdf(c.urdf))
+    model, acts = build_nominal(scenario)
     return control.make_controller(
-        name or c.name, arm=model, actuators=ArmActuators.paper(), dt=scenario.dt_control,
+        name or c.name, arm=model, actuators=acts, dt=scenario.dt_control,
         preset=c.preset, gains=c.gains, voltage_limit=c.voltage_limit,
     )
 
@@ -121,7 +112,7 @@ def simulate(scenario, progress: bool = True, viz=False, controller=None, contro
     q_d, qd_d, qdd_d = evaluate_reference(sc.reference, t, arm=plant.arm, q_start=np.asarray(sc.initial.q))
     x = plant.initial_state(sc.initial.q, sc.initial.qd)
     arm = plant.arm
-    nominal = getattr(ctrl, "model_arm", None)
+    nominal, nominal_acts = build_nominal(sc)
     nominal_body = _compiled_body(nominal) if plant.body is not None else None
     terms = np.empty((3, 3))
 
@@ -150,10 +141,11 @@ def simulate(scenario, progress: bool = True, viz=False, controller=None, contro
             u = np.asarray(cmd.u, float)
             if not np.isfinite(u).all():
                 raise SimulationDiverged(f"t = {tk:.4f} [s]: controller returned a non-finite command u = {u}")
-            _log_sample(log, k, x, u, q_m, cmd.diagnostics, plant, nominal, arm.payload_kg, nominal_body, terms)
+            _log_sample(log, k, x, u, q_m, cmd.diagnostics, plant, nominal, arm.payload_kg, nominal_body, terms,
+                        nominal_acts)
             plant.step(x, u, dt, sub)
-            if not state_within(x, VELOCITY_BOUND, PRESSURE_BOUND):
-                _check(x, tk + sc.dt_control)
+            if not state_within(x, *plant.bounds):
+                _check(x, tk + sc.dt_control, *plant.bounds)
             if view is not None:
                 view.update(tk, x[0:3], q_d[k], arm.payload_kg, force=(k == N - 1))
             if bar is not None:
@@ -170,7 +162,7 @@ def simulate(scenario, progress: bool = True, viz=False, controller=None, contro
     _kinematics(series, arm)
     meta = {"controller": getattr(ctrl, "name", type(ctrl).__name__), "wall_time_s": wall,
             "hydroarm_version": __version__, "scenario": sc.name}
-    result = Result(series, sc.to_toml(), status, message, meta)
+    result = Result(series, resolved_scenario(sc).to_toml(), status, message, meta)
     if status != "completed":
         err = SimulationDiverged(message)
         err.result = result
@@ -203,25 +195,29 @@ def _compiled_body(nominal):
         return None
 
 
-def _check(x, t):
-    """Raise SimulationDiverged naming what is wrong with x (called when state_within fails)."""
+def _check(x, t, v_bound, p_bound):
+    """Raise SimulationDiverged naming what is wrong with x and the bound it crossed (called
+    when state_within fails)."""
     if not np.isfinite(x).all():
         bad = ["q1", "q2", "q3", "qd1", "qd2", "qd3", "P1_1", "P2_1", "P1_2", "P2_2", "P1_3", "P2_3"]
         names = bad + [f"xs{i}" for i in range(len(x) - 12)]
         which = [names[i] for i in np.nonzero(~np.isfinite(x))[0]]
         raise SimulationDiverged(f"t = {t:.4f} [s]: state not finite ({', '.join(which)})")
-    v = np.abs(x[3:6])
-    if v.max() > VELOCITY_BOUND:
+    v = np.abs(x[3:6]) / np.asarray(v_bound)
+    if v.max() > 1.0:
         j = int(np.argmax(v))
-        raise SimulationDiverged(f"t = {t:.4f} [s]: joint {j + 1} velocity {x[3 + j]:.4g} [rad/s] is past "
-                                 f"the bound ±{VELOCITY_BOUND:g} [rad/s]")
+        raise SimulationDiverged(
+            f"t = {t:.4f} [s]: joint {j + 1} velocity {x[3 + j]:.4g} [rad/s] is past the bound ±{v_bound[j]:.4g} "
+            f"[rad/s] ({VELOCITY_BOUND_FACTOR:g} × the largest unloaded speed its valve gives)")
     p = x[6:12]
-    if p.max() > PRESSURE_BOUND or p.min() < -PRESSURE_BOUND:
+    if np.abs(p).max() > p_bound:
         j = int(np.argmax(np.abs(p)))
-        raise SimulationDiverged(f"t = {t:.4f} [s]: chamber pressure {j} = {p[j]:.4g} [Pa] is past the bound")
+        name = f"P{j % 2 + 1}_{j // 2 + 1}"
+        raise SimulationDiverged(f"t = {t:.4f} [s]: chamber pressure {name} = {p[j]:.4g} [Pa] is past the bound "
+                                 f"±{p_bound:.4g} [Pa] ({PRESSURE_BOUND_FACTOR:g} × the relief's cracking pressure)")
 
 
-def _log_sample(log, k, x, u, q_m, diag, plant, nominal, payload, nominal_body=None, terms=None):
+def _log_sample(log, k, x, u, q_m, diag, plant, nominal, payload, nominal_body=None, terms=None, nominal_acts=None):
     log["q"][k] = x[0:3]
     log["qd"][k] = x[3:6]
     log["q_meas"][k] = q_m
@@ -230,7 +226,8 @@ def _log_sample(log, k, x, u, q_m, diag, plant, nominal, payload, nominal_body=N
     log["payload_kg"][k] = payload
     if nominal_body is not None:  # (only made for a compiled plant)
         # one compiled call: τ, x3 and the true load torque d of Eq. 2 (as the branch below)
-        sample_terms(x, plant.prm, plant.fric, plant.spool, plant.body, nominal_body, terms)
+        nominal_prm = plant.prm if nominal_acts is None else nominal_acts.packed_params
+        sample_terms(x, plant.prm, plant.fric, plant.spool, plant.body, nominal_body, nominal_prm, terms)
         log["tau"][k] = terms[0]
         log["x3"][k] = terms[1]
         log["tau_load"][k] = terms[2]
@@ -242,9 +239,11 @@ def _log_sample(log, k, x, u, q_m, diag, plant, nominal, payload, nominal_body=N
         if nominal is not None:
             # true load torque d of Eq. 2: what the nominal model needs beyond the hydraulic torque
             # J_a (A1 P1 − A2 P2); friction and end stops are part of d, as F_s, ΔF_d are in Eq. 2
+            # J_a and x3 are the nominal actuators' (the controller's terms), the pressures the plant's
             qdd = plant.arm.forward_dynamics(x[0:3], x[3:6], tau)
-            _, ja = plant.actuators.actuator_positions(x[0:3])
-            log["tau_load"][k] = nominal.inverse_dynamics(x[0:3], x[3:6], qdd) - ja * x3
+            acts = plant.actuators if nominal_acts is None else nominal_acts
+            _, ja = acts.actuator_positions(x[0:3])
+            log["tau_load"][k] = nominal.inverse_dynamics(x[0:3], x[3:6], qdd) - ja * acts.actuator_forces(x[6:12])
     if diag is not None:
         for name in ("x3d", "d_hat", "K1", "Km", "s1", "s2", "saturated"):
             val = getattr(diag, name, None)
