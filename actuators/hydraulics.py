@@ -300,7 +300,7 @@ def check_covers(acts, lower, upper, source: str = "hydraulics") -> None:
     cover = covered_ranges(acts)
     for i in range(3):
         lo, hi = lower[i], upper[i]
-        what = "stops" if i < 2 else "stroke through the hinge"
+        what = "stops cover" if i < 2 else "stroke through the hinge covers"
         if i == 2 and not (0.0 < lo and hi < math.pi):
             bad = (lo, min(hi, 0.0)) if lo <= 0.0 else (max(lo, math.pi), hi)
             raise MachineError(
@@ -314,7 +314,7 @@ def check_covers(acts, lower, upper, source: str = "hydraulics") -> None:
             gaps.append(_fmt(max(c_hi, lo), hi))
         if gaps:
             raise MachineError(
-                f"joint {i + 1}: the actuator's {what} covers {_fmt(c_lo, c_hi)}, the URDF limits are "
+                f"joint {i + 1}: the actuator's {what} {_fmt(c_lo, c_hi)}, the URDF limits are "
                 f"{_fmt(lo, hi)}: {' and '.join(gaps)} uncovered ({source})")
 
 

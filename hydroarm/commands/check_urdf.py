@@ -1,4 +1,6 @@
-"""``hydroarm check-urdf PATH``: model summary and, for the paper's structure, Appendix A/B vs Pinocchio."""
+"""``hydroarm check-urdf PATH [--hydraulics FILE]``: model summary, the machine (the arm with its
+hydraulics: what each actuator covers and can do), and, for the paper's structure, Appendix A/B
+vs Pinocchio. An actuator that cannot reach its joint's limits is an error (exit 2)."""
 
 from __future__ import annotations
 
@@ -8,7 +10,7 @@ import numpy as np
 
 from hydroarm.analytic import PaperModel
 from hydroarm.arm import Arm, load_arm
-from hydroarm.errors import UrdfError
+from hydroarm.errors import MachineError, UrdfError
 
 
 def add_parser(sub) -> None:
@@ -19,6 +21,8 @@ def add_parser(sub) -> None:
                    help="lock a joint at an angle [rad] (repeatable), to reduce a bigger robot to 3 joints")
     p.add_argument("--payload", type=float, default=0.0, metavar="KG", help="payload at the end effector [kg]")
     p.add_argument("--states", type=int, default=200, help="random states for the comparison (default 200)")
+    p.add_argument("--hydraulics", metavar="FILE",
+                   help="hydraulics TOML (default: <urdf stem>.hydraulics.toml beside the URDF, else the paper's)")
     p.set_defaults(func=run)
 
 
@@ -94,6 +98,39 @@ def _elements(worst: dict[str, np.ndarray]):
             yield f"J0 {i + 1}{j + 1}", worst["J0"][i, j]
 
 
+def print_machine(arm: Arm, urdf_name: str, hydraulics: str = "") -> MachineError | None:
+    """Print the machine table: per joint, the range the actuator covers, the largest unloaded
+    joint speed at full command and supply pressure, the largest torque and J_a over the URDF
+    range. Returns the MachineError if an actuator does not cover its joint's limits."""
+    from hydroarm.actuators import ArmActuators
+    from hydroarm.actuators.hydraulics import check_covers, joint_figures
+    from hydroarm.sim.machine import hydraulics_for
+
+    path, name = hydraulics_for(urdf_name, hydraulics)
+    acts = ArmActuators.from_file(path)
+    lo, hi = arm.lower_limits, arm.upper_limits
+    figs = joint_figures(acts, lo, hi)
+    deg = np.degrees
+    print(f"hydraulics  {path}")
+    print(f"{'joint':<10}{'actuator':<10}{'covers [deg]':>18}{'URDF [deg]':>18}{'speed [rad/s]':>15}"
+          f"{'(URDF)':>8}{'torque [N·m]':>14}{'(URDF)':>8}  J_a over the range")
+    for i, f in enumerate(figs):
+        kind = "rotary" if i < 2 else "cylinder"
+        unit = "" if i < 2 else " [m/rad]"
+        print(f"{'joint' + str(i + 1):<10}{kind:<10}{deg(f.covered[0]):>8.2f} … {deg(f.covered[1]):<7.2f}"
+              f"{deg(lo[i]):>8.2f} … {deg(hi[i]):<7.2f}{f.max_speed:>15.4g}{arm.velocity_limits[i]:>8.3g}"
+              f"{f.max_torque:>14.5g}{arm.effort_limits[i]:>8.5g}  {f.ja_range[0]:.4g} … {f.ja_range[1]:.4g}{unit}")
+    print("speed: largest unloaded joint speed at full command and supply pressure over the URDF range; "
+          "torque: stall torque (A1 Ps − A2 Pr) · max |J_a|")
+    try:
+        check_covers(acts, lo, hi, f"URDF {urdf_name}, hydraulics {name}")
+    except MachineError as exc:
+        print("machine: an actuator does not cover its joint's URDF limits (error below)")
+        return exc
+    print("machine: every actuator covers its joint's URDF limits")
+    return None
+
+
 def run(args: argparse.Namespace) -> int:
     arm = load_arm(args.path, payload_kg=args.payload, lock=_parse_lock(args.lock))
     deg = np.degrees
@@ -109,15 +146,24 @@ def run(args: argparse.Namespace) -> int:
               f"{arm.velocity_limits[i-1]:>15.3g}{masses[name]:>11.4g}")
     total = sum(masses.values())
     print(f"total moving mass {total:.4g} [kg] (+ payload {arm.payload_kg:g} [kg])")
+    mismatch = print_machine(arm, args.path, args.hydraulics or "")
+    analytic(arm, args.states)
+    if mismatch is not None:
+        raise mismatch
+    return 0
+
+
+def analytic(arm: Arm, states: int) -> None:
+    """Appendix A/B against Pinocchio, element by element, when the arm has the paper's structure."""
     model = paper_structure(arm)
     if model is None:
         print("structure: not the paper's (yaw z, pitch y, pitch y); no analytic comparison")
-        return 0
+        return
     print(f"structure: the paper's arm, l1={model.l1:g} l2={model.l2:g} l3={model.l3:g} [m], "
           f"point masses m2={model.m2:g} m3={model.m3:g} [kg] for Appendix A")
-    rows = {v: compare(arm, PaperModel(v, model.m2, model.m3, model.l1, model.l2, model.l3, model.g), args.states)
+    rows = {v: compare(arm, PaperModel(v, model.m2, model.m3, model.l1, model.l2, model.l3, model.g), states)
             for v in ("corrected", "printed")}
-    print(f"Appendix A/B vs Pinocchio, element by element, max |difference| over {args.states} random states"
+    print(f"Appendix A/B vs Pinocchio, element by element, max |difference| over {states} random states"
           f" (docs/paper-notes.md explains each disagreement):")
     print(f"{'term':<8}{'corrected':>12}{'printed':>12}  printed")
     corrected = dict(_elements(rows["corrected"]))
@@ -127,4 +173,3 @@ def run(args: argparse.Namespace) -> int:
     agree = all(float(v.max()) <= 1e-9 for v in rows["corrected"].values())
     print("corrected model " + ("equals Pinocchio (<= 1e-9)" if agree else
           "differs: this URDF's inertia is not Appendix A's point masses (see docs/paper-notes.md)"))
-    return 0

@@ -76,6 +76,9 @@ def hydraulics_for(urdf_name: str, hydraulics: str = "", notify: bool = True) ->
     beside = u.with_name(u.stem + ".hydraulics.toml")
     if beside.is_file():
         return beside, str(beside)
+    if u.name in urdf.VARIANTS and u.resolve() == urdf.path(u.name):  # a shipped variant by its path
+        name = urdf.HYDRAULICS[u.name]
+        return urdf.hydraulics_path(name), name
     key = str(u.resolve())
     if notify and key not in _NOTIFIED:
         _NOTIFIED.add(key)

@@ -12,7 +12,7 @@ from hydroarm.arm import load_arm
 from hydroarm.errors import SimulationDiverged
 from hydroarm.sim import _rigid, build_plant, load_scenario
 from hydroarm.sim._rk4 import sample_terms, state_within
-from hydroarm.sim.simulate import PRESSURE_BOUND, VELOCITY_BOUND, _check
+from hydroarm.sim.simulate import _check
 
 
 def _pinocchio_terms(plant, nominal, x):
@@ -39,7 +39,7 @@ def test_sample_terms_equal_the_pinocchio_path(rng, overrides):
         x[3:6] = rng.uniform(-1.5, 1.5, 3)
         x[6:12] = rng.uniform(2e5, 1.0e7, 6)
         x[12:] = rng.uniform(-1.0, 1.0, plant.n - 12)
-        sample_terms(x, plant.prm, plant.fric, plant.spool, plant.body, body_nominal, out)
+        sample_terms(x, plant.prm, plant.fric, plant.spool, plant.body, body_nominal, plant.prm, out)
         tau, x3, d = _pinocchio_terms(plant, nominal, x)
         # the two RNEA/ABA implementations agree to round-off on torques of 1e2–1e4 [N·m]
         np.testing.assert_allclose(out[0], tau, rtol=1e-12, atol=1e-9)
@@ -48,13 +48,14 @@ def test_sample_terms_equal_the_pinocchio_path(rng, overrides):
 
 
 def test_state_within_is_false_exactly_where_check_raises(rng):
+    v_bound, p_bound = np.array([18.0, 12.0, 25.0]), 1.1e8  # different per joint
     for _ in range(300):
-        x = np.concatenate([rng.uniform(-1, 1, 3), rng.uniform(-25, 25, 3), rng.uniform(-1.2e8, 1.2e8, 6)])
+        x = np.concatenate([rng.uniform(-1, 1, 3), rng.uniform(-30, 30, 3), rng.uniform(-1.3e8, 1.3e8, 6)])
         if rng.random() < 0.2:
             x[rng.integers(0, 12)] = rng.choice([np.nan, np.inf, -np.inf])
-        ok = state_within(x, VELOCITY_BOUND, PRESSURE_BOUND)
+        ok = state_within(x, v_bound, p_bound)
         if ok:
-            _check(x, 0.0)  # no exception
+            _check(x, 0.0, v_bound, p_bound)  # no exception
         else:
-            with pytest.raises(SimulationDiverged):
-                _check(x, 0.0)
+            with pytest.raises(SimulationDiverged, match="not finite|past the bound"):
+                _check(x, 0.0, v_bound, p_bound)

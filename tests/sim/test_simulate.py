@@ -99,7 +99,9 @@ def test_save_load_export(tmp_path):
     back = load_result(d)
     for k in res.series:
         assert np.array_equal(back.series[k], res.series[k])
-    assert back.scenario == sc
+    from hydroarm.sim.machine import resolved_scenario
+
+    assert back.scenario == resolved_scenario(sc)  # the scenario with both machines written out
     metrics = json.loads((d / "metrics.json").read_text())
     assert len(metrics["rmse_rad"]) == 3 and metrics["samples"] == len(res)
     csv = res.to_csv(tmp_path / "run.csv")
