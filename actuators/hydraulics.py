@@ -329,8 +329,9 @@ class JointFigures:
     ja_range: tuple[float, float]  # [1 or m/rad] min and max of J_a over the range
 
 
-def _unloaded_actuator_speed(a1: float, a2: float, kq: float, umax: float, ps: float, pr: float) -> float:
-    """Largest |ẏ| with no load (A1 P1 = A2 P2), the valve fully open and both orifices turbulent.
+def unloaded_actuator_speeds(a1: float, a2: float, kq: float, umax: float, ps: float, pr: float) -> tuple[float, float]:
+    """(extending, retracting) |ẏ| with no load (A1 P1 = A2 P2), the valve fully open, both
+    orifices turbulent and no leakage.
 
     Extending: A1 ẏ = k u sqrt(Ps − P1) and A2 ẏ = k u sqrt(P2 − Pr) (Eq. 11–12); with
     r = A1/A2 and P2 = r P1 this gives P1 = (Ps + r² Pr)/(1 + r³). Retracting swaps the roles:
@@ -341,7 +342,7 @@ def _unloaded_actuator_speed(a1: float, a2: float, kq: float, umax: float, ps: f
     extend = kq * umax * math.sqrt(max(ps - p1, 0.0)) / a1
     p2 = r * (r * r * ps + pr) / (1.0 + r**3)
     retract = kq * umax * math.sqrt(max(ps - p2, 0.0)) / a2
-    return max(extend, retract)
+    return extend, retract
 
 
 def joint_figures(acts, lower, upper, samples: int = 2001) -> list[JointFigures]:
@@ -357,7 +358,7 @@ def joint_figures(acts, lower, upper, samples: int = 2001) -> list[JointFigures]
         else:
             ja = np.asarray(acts.linkage.jacobian(np.linspace(lower[i], upper[i], samples)))
         a1, a2 = act.area_1, act.area_2
-        speed = _unloaded_actuator_speed(a1, a2, valve.flow_gain, valve.max_command, ps, pr)
+        speed = max(unloaded_actuator_speeds(a1, a2, valve.flow_gain, valve.max_command, ps, pr))
         arm = np.abs(ja)
         force = max(a1 * ps - a2 * pr, a2 * ps - a1 * pr)
         out.append(JointFigures(covered=(float(cover[i, 0]), float(cover[i, 1])),
