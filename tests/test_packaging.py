@@ -29,6 +29,7 @@ def test_wheel_holds_every_package_and_data_file(tmp_path):
     names = set(zipfile.ZipFile(wheel).namelist())
     for required in ("hydroarm/__init__.py", "hydroarm/actuators/__init__.py", "hydroarm/control/__init__.py",
                      "hydroarm/viz/__init__.py", "hydroarm/urdf/hydroarm.urdf", "hydroarm/urdf/generate.py",
+                     "hydroarm/urdf/hydroarm.hydraulics.toml",
                      "hydroarm/sim/__init__.py", "hydroarm/commands/run.py", "hydroarm/scenarios/paper-sim-sine.toml",
                      "hydroarm/control/data/fls1_gain_k1.toml", "hydroarm/control/data/fls2_gain_km.toml"):
         assert required in names, required
@@ -36,7 +37,7 @@ def test_wheel_holds_every_package_and_data_file(tmp_path):
     site = tmp_path / "site"
     zipfile.ZipFile(wheel).extractall(site)
     env = dict(os.environ, PYTHONPATH=str(site), PYTHONSAFEPATH="1")
-    code = IMPORTS + "; import hydroarm.urdf as u; print(u.path())"
+    code = IMPORTS + "; import hydroarm.urdf as u; print(u.path()); hydroarm.actuators.ArmActuators.paper()"
     proc = subprocess.run([sys.executable, "-P", "-c", code], cwd=tmp_path, env=env, capture_output=True, text=True,
                           timeout=120)
     assert proc.returncode == 0, proc.stderr

@@ -10,7 +10,8 @@ from hydroarm.errors import HydroarmError, ScenarioError
 
 def add_scenario_options(p, controller: bool = True) -> None:
     p.add_argument("scenario", metavar="NAME_OR_PATH", help="built-in scenario name (hydroarm scenarios) or TOML file")
-    p.add_argument("--urdf", metavar="PATH", help="swap in another arm URDF (plant and controller model)")
+    p.add_argument("--urdf", metavar="PATH", help="swap in another arm URDF (plant and controller model; its hydraulics: "
+                   "<stem>.hydraulics.toml beside it, else the paper's)")
     p.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
                    help="override a scenario field, e.g. --set duration=5 --set controller.gains.lambda=[60,60,50]")
     p.add_argument("--out", metavar="DIR", help="output folder (default: out/<scenario>...)")
@@ -28,6 +29,7 @@ def overrides_from(args) -> dict:
         out[key.strip()] = parse_value(value.strip())
     if getattr(args, "urdf", None):
         out["arm.urdf"] = args.urdf
+        out["plant.urdf"] = args.urdf
         out["controller.urdf"] = args.urdf
     return out
 

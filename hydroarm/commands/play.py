@@ -27,7 +27,7 @@ def run(args) -> int:
         raise ScenarioError(f"--speed must be > 0, got {args.speed!r}")
     res = load_result(args.result)
     sc = res.scenario
-    arm = load_arm(resolve_urdf(sc.arm.urdf))
+    arm = load_arm(resolve_urdf(sc.plant.urdf or sc.arm.urdf))
     data = (res.t, res.q, res.q_d, res.payload_kg)
     if args.html:
         out = Path(args.html)
