@@ -30,6 +30,7 @@ joint speed the valve gives at supply pressure, the largest torque and J_a over 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -199,16 +200,25 @@ def _default_of(cls, name: str):
     return None
 
 
+@functools.lru_cache(maxsize=32)
+def _file(path: str, mtime_ns: int) -> tuple[dict, Hydraulics]:
+    data = read_hydraulics(path)
+    try:
+        return data, build(Hydraulics, data)
+    except ScenarioError as exc:
+        raise ScenarioError(f"{path}: {exc}") from None
+
+
 def load_hydraulics(path: str | Path, overrides: dict | None = None, where: str | None = None) -> Hydraulics:
     """The validated :class:`Hydraulics` of a file with overrides (see :func:`apply_hydraulic_overrides`).
 
-    Errors name the file (or ``where`` for an override) and the dotted field.
+    Errors name the file, or ``where`` and the dotted field for an override. A file is read and
+    validated once per modification time.
     """
-    data = read_hydraulics(path)
-    try:
-        h = build(Hydraulics, data)
-    except ScenarioError as exc:
-        raise ScenarioError(f"{path}: {exc}") from None
+    p = Path(path)
+    if not p.is_file():
+        raise ScenarioError(f"hydraulics file {str(p)!r} does not exist")
+    data, h = _file(str(p), p.stat().st_mtime_ns)
     if not overrides:
         return h
     label = where or str(path)

@@ -25,6 +25,7 @@ of it into absolute values, the record a result saves.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -91,19 +92,28 @@ def hydraulics_for(urdf_name: str, hydraulics: str = "", notify: bool = True) ->
 class Machine:
     """An arm with its actuators, and where both came from."""
 
-    arm: object  # hydroarm.arm.Arm
+    arm: object  # hydroarm.arm.Arm (None when loaded with_arm=False)
     actuators: object  # hydroarm.actuators.ArmActuators
     hydraulics: Hydraulics  # the resolved values
     urdf_name: str
     hydraulics_name: str
 
 
+@functools.lru_cache(maxsize=32)
+def _limits(path: str, mtime_ns: int) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    from hydroarm.arm import load_arm
+
+    arm = load_arm(path)
+    return tuple(arm.lower_limits), tuple(arm.upper_limits)
+
+
 def load_machine(urdf_name: str, hydraulics: str = "", overrides: dict | None = None, where: str = "plant",
-                 payload_kg: float = 0.0, adjust=None) -> Machine:
+                 payload_kg: float = 0.0, adjust=None, with_arm: bool = True) -> Machine:
     """Load a URDF and its hydraulics with overrides (tables of the file), check they fit.
 
     ``adjust(h) -> h`` may change the validated :class:`Hydraulics` before the actuators are
     built (the plant's older scale keys). Errors name ``where`` (``plant``, ``controller``).
+    ``with_arm=False`` checks against the URDF's limits without building the arm (``arm`` None).
     """
     from hydroarm.arm import load_arm
 
@@ -112,8 +122,14 @@ def load_machine(urdf_name: str, hydraulics: str = "", overrides: dict | None = 
     if adjust is not None:
         h = adjust(h)
     acts = to_actuators(h, f"{where}: hydraulics {name}")
-    arm = load_arm(resolve_urdf(urdf_name), payload_kg=payload_kg)
-    check_covers(acts, arm.lower_limits, arm.upper_limits, f"{where}: URDF {urdf_name}, hydraulics {name}")
+    u = resolve_urdf(urdf_name)
+    if with_arm:
+        arm = load_arm(u, payload_kg=payload_kg)
+        lower, upper = arm.lower_limits, arm.upper_limits
+    else:
+        arm = None
+        lower, upper = _limits(str(u.resolve()), u.stat().st_mtime_ns)
+    check_covers(acts, lower, upper, f"{where}: URDF {urdf_name}, hydraulics {name}")
     return Machine(arm, acts, h, urdf_name, name)
 
 
@@ -146,20 +162,20 @@ def plant_urdf(sc) -> str:
     return sc.plant.urdf or sc.arm.urdf
 
 
-def plant_machine(sc, payload_kg: float | None = None) -> Machine:
+def plant_machine(sc, payload_kg: float | None = None, with_arm: bool = True) -> Machine:
     """The plant's machine of a scenario (before the arm's mass error, which the plant applies)."""
     pl = sc.plant
     kg = sc.payload.masses[0] if payload_kg is None else payload_kg
-    return load_machine(plant_urdf(sc), pl.hydraulics, _overrides(pl), "plant", kg, _plant_adjust(pl))
+    return load_machine(plant_urdf(sc), pl.hydraulics, _overrides(pl), "plant", kg, _plant_adjust(pl), with_arm)
 
 
-def controller_machine(sc) -> Machine:
+def controller_machine(sc, with_arm: bool = True) -> Machine:
     """The controller's nominal machine of a scenario (no payload)."""
     c = sc.controller
     ov = _overrides(c)
     if c.xi_floor_pressure is not None:
         ov["xi_floor_pressure"] = c.xi_floor_pressure
-    return load_machine(c.urdf, c.hydraulics, ov, "controller")
+    return load_machine(c.urdf, c.hydraulics, ov, "controller", with_arm=with_arm)
 
 
 def _tables(h: Hydraulics) -> dict:
@@ -171,8 +187,8 @@ def resolved_scenario(sc, plant: Machine | None = None, controller: Machine | No
     """The scenario with both machines written out in full: URDF and hydraulics names, every
     hydraulic value as an absolute override, the older scale keys folded in. Loading it builds
     the same plant and controller model even if the hydraulics files change later."""
-    pm = plant or plant_machine(sc)
-    cm = controller or controller_machine(sc)
+    pm = plant or plant_machine(sc, with_arm=False)
+    cm = controller or controller_machine(sc, with_arm=False)
     rep = dataclasses.replace
     pl = rep(sc.plant, urdf=pm.urdf_name, hydraulics=pm.hydraulics_name, valve_dynamics=pm.hydraulics.valve_dynamics,
              supply_bar=None, flow_gain_scale=1.0, bulk_modulus_scale=1.0, **_tables(pm.hydraulics))

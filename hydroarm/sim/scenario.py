@@ -417,8 +417,8 @@ def _check_machines(sc: Scenario) -> None:
     if sc.plant.urdf and sc.arm.urdf not in ("hydroarm.urdf", sc.plant.urdf):
         raise ScenarioError(f"arm.urdf = {sc.arm.urdf!r} and plant.urdf = {sc.plant.urdf!r} disagree "
                             f"(arm.urdf is the older spelling of plant.urdf: set one)")
-    plant_machine(sc)
-    controller_machine(sc)
+    plant_machine(sc, with_arm=False)
+    controller_machine(sc, with_arm=False)
 
 
 def _check_task_reachable(sc: Scenario) -> None:
