@@ -15,7 +15,7 @@ from hydroarm.urdf import hydraulics_path
 from hydroarm.urdf.generate import ArmGeometry, build_robot
 
 from hydroarm.cli import main
-from hydroarm.errors import MachineError, SimulationDiverged
+from hydroarm.errors import MachineError, ScenarioError, SimulationDiverged
 from hydroarm.sim import build_plant, load_result, load_scenario, simulate
 from hydroarm.sim.machine import resolved_scenario
 from hydroarm.sim.simulate import build_nominal, divergence_bounds
@@ -213,3 +213,27 @@ def test_diverging_run_is_stopped_naming_the_bound_it_crossed():
     msg = str(info.value)
     j = int(msg.split("joint ")[1].split()[0])
     assert f"±{v_bound[j - 1]:.4g} [rad/s]" in msg and "unloaded speed" in msg
+
+
+def test_bad_override_is_one_line_naming_the_field_value_and_unit(capsys):
+    code = main(["run", "paper-sim-sine", "--no-progress", "--set", "plant.joint3.flow_gain=-1"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1
+    assert "plant.joint3.flow_gain: must be > 0 [m³/(s·V·√Pa)], got -1" in err[0]
+    with pytest.raises(ScenarioError, match=r"unknown field controller.joint2.leak;"):
+        load_scenario("paper-sim-sine", overrides={"controller.joint2.leak": 1e-12})
+
+
+def test_urdf_option_sets_plant_and_controller_and_old_key_conflicts_are_named(tmp_path):
+    from argparse import Namespace
+
+    from hydroarm.commands._common import overrides_from
+
+    user = _user_arm(tmp_path, "opt")
+    ov = overrides_from(Namespace(sets=[], urdf=str(user)))
+    assert ov["plant.urdf"] == ov["arm.urdf"] == ov["controller.urdf"] == str(user)
+    with pytest.raises(ScenarioError, match="arm.urdf = .* and plant.urdf = .* disagree"):
+        load_scenario("paper-sim-sine", overrides={"arm.urdf": "hydroarm_realistic.urdf", "plant.urdf": str(user)})
+    sc = load_scenario("paper-sim-sine", overrides={"arm.urdf": "hydroarm_realistic.urdf"})  # the older spelling
+    assert build_plant(sc).arm.urdf_path.name == "hydroarm_realistic.urdf"
+    assert build_nominal(sc)[0].urdf_path.name == "hydroarm.urdf"  # the controller keeps its own model
