@@ -50,13 +50,12 @@ def make_rig(config: RigConfig, scenario=None) -> Rig:
 
 def build_rig_controller(scenario, name: str | None, rate_hz: float):
     """The scenario's controller (or ``name``) at the loop's period, with its nominal model."""
-    from hydroarm.actuators import ArmActuators
-    from hydroarm.arm import load_arm
     from hydroarm.control.registry import make_controller
-    from hydroarm.sim.simulate import resolve_urdf
+    from hydroarm.sim.simulate import build_nominal
 
     c = scenario.controller
-    return make_controller(name or c.name, arm=load_arm(resolve_urdf(c.urdf)), actuators=ArmActuators.paper(),
+    model, acts = build_nominal(scenario)  # the scenario's controller machine (URDF, hydraulics)
+    return make_controller(name or c.name, arm=model, actuators=acts,
                            dt=1.0 / rate_hz, preset=c.preset, gains=c.gains, voltage_limit=c.voltage_limit)
 
 
@@ -86,7 +85,7 @@ def run_rig(rig_config: str | Path | RigConfig, scenario_name: str, controller_n
     config = rig_config if isinstance(rig_config, RigConfig) else load_rig_config(rig_config, rig_overrides)
     scenario = load_scenario(scenario_name, overrides)
     controller = build_rig_controller(scenario, controller_name, config.rate_hz)
-    arm = load_arm(resolve_urdf(scenario.arm.urdf))
+    arm = load_arm(resolve_urdf(scenario.plant.urdf or scenario.arm.urdf))
     duration = scenario.duration if duration is None else float(duration)
     if not duration > 0.0:
         raise ScenarioError(f"--duration must be > 0 [s], got {duration!r}")
