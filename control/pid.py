@@ -8,8 +8,9 @@ A positive valve command pushes the actuator position y positive (docs/architect
 rotary joints that turns q positive (J_a = 1), for the cylinder it closes the elbow
 (J_a3 < 0), so σ3 = −1 over the hinge's range. σ comes from the nominal actuator model at the
 measured angle. No model of the arm is used; ``model_arm`` is kept for callers that want the
-nominal arm (the simulator builds its own from the scenario's controller machine). The command is clipped to ±voltage_limit [V]; anti-windup by conditional
-integration: ∫e is held while the valve is saturated and integrating would push it further.
+nominal arm (the simulator builds its own from the scenario's controller machine). The command
+is clipped to ±voltage_limit [V]; anti-windup by conditional integration: ∫e is held while the
+valve is saturated and integrating would push it further.
 The integral is a rectangle rule with the current sample.
 """
 
