@@ -11,7 +11,8 @@ from hydroarm.urdf import VARIANTS, path
 
 from hydroarm.cli import main
 
-LINK = '<link name="{n}"><inertial><origin xyz="0 0 0.2"/><mass value="{m}"/><inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial></link>'
+LINK = ('<link name="{n}"><inertial><origin xyz="0 0 0.2"/><mass value="{m}"/>'
+        '<inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial></link>')
 JOINT = ('<joint name="{n}" type="{t}"><parent link="{p}"/><child link="{c}"/><origin xyz="0 0 0.3"/>'
          '<axis xyz="0 1 0"/><limit lower="{lo}" upper="{hi}" effort="100" velocity="2"/></joint>')
 #: joint limits [rad] the paper's hydraulics cover (stops ±120°, −30 … 120°, hinge 10 … 160°)
@@ -49,7 +50,8 @@ def test_summary_of_reduced_example_robot(capsys):
     from hydroarm.arm import example_robot_urdf
 
     ur5 = example_robot_urdf("ur_description/urdf/ur5_robot.urdf")
-    args = ["check-urdf", str(ur5), "--lock", "wrist_1_joint=0", "--lock", "wrist_2_joint=0", "--lock", "wrist_3_joint=0"]
+    args = ["check-urdf", str(ur5), "--lock", "wrist_1_joint=0", "--lock", "wrist_2_joint=0",
+            "--lock", "wrist_3_joint=0"]
     assert main(args) == 2
     out, err = capsys.readouterr()
     assert "not the paper's" in out and "no hydraulics file" in err
@@ -122,8 +124,9 @@ def test_hydraulics_that_cannot_reach_the_limits_exit_2_naming_joint_and_range(t
     limits = [(-1.0, 1.0), (-0.5, 1.0), (math.radians(5.0), math.radians(170.0))]
     f = tmp_path / "wide.urdf"
     f.write_text(chain(["revolute", "revolute", "revolute"], limits=limits))
-    proc = subprocess.run([sys.executable, "-m", "hydroarm.cli", "check-urdf", str(f), "--hydraulics",
-                           str(path().with_name("hydroarm.hydraulics.toml"))], capture_output=True, text=True, timeout=120)
+    hydraulics = str(path().with_name("hydroarm.hydraulics.toml"))
+    proc = subprocess.run([sys.executable, "-m", "hydroarm.cli", "check-urdf", str(f), "--hydraulics", hydraulics],
+                          capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2, proc.stderr
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and "Traceback" not in proc.stderr

@@ -37,7 +37,7 @@ __all__ = ["LiveView"]
 
 _log = logging.getLogger("hydroarm.viz")
 
-_MAX_FPS = 60.0  # [1/s] upper bound on the frame rate (issue 7)
+_MAX_FPS = 60.0  # [1/s] upper bound on the frame rate
 _LAG_RESET = 0.25  # [s] a simulation this far behind wall time is re-synchronised, not chased
 _SLEEP_MIN = 0.002  # [s] shorter leads than this are not worth a sleep call
 _TRACE_PERIOD = 1.0 / 15.0  # [s] of wall time between trace uploads (their points come every frame)
@@ -187,7 +187,7 @@ class _ThreadBackend:
             try:
                 if items or request > self._flushes_served:
                     self.painter.paint(items, force_traces=request > self._flushes_served)
-            except Exception as exc:  # the server died or stalled
+            except Exception as exc:  # noqa: BLE001 - the server died or stalled
                 self._failed = True
                 self._on_failure(f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__)
             with self._cond:

@@ -9,18 +9,15 @@ task-space reference). ``Scenario.to_toml()`` writes back the exact scenario a r
 
 from __future__ import annotations
 
+import itertools
 import math
+import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from hydroarm.errors import ScenarioError
 from hydroarm.schema import apply_overrides, build, field, to_dict
-
-try:
-    import tomllib
-except ModuleNotFoundError:  # Python 3.10
-    import tomli as tomllib
 
 __all__ = ["ArmSection", "ControllerSection", "InitialState", "MetricsSection", "PayloadSchedule", "PlantSection",
            "ReferenceSection", "Scenario", "SensorSection", "builtin_scenarios", "load_scenario"]
@@ -94,7 +91,7 @@ class PayloadSchedule:
     def mass_at(self, t: float) -> float:
         """Payload [kg] at time t [s]."""
         m = self.masses[0]
-        for ti, mi in zip(self.times, self.masses):
+        for ti, mi in zip(self.times, self.masses, strict=True):
             if t >= ti:
                 m = mi
         return m
@@ -150,7 +147,7 @@ class ReferenceSection:
             for i, tgt in enumerate(self.step_targets_deg):
                 if len(tgt) != 3:
                     raise ScenarioError(f"reference.step_targets_deg[{i}]: expected 3 angles, got {list(tgt)!r}")
-            if any(b <= a for a, b in zip(self.step_times, self.step_times[1:])):
+            if any(b <= a for a, b in itertools.pairwise(self.step_times)):
                 raise ScenarioError(f"reference.step_times out of order: {list(self.step_times)!r}")
 
     def _check_multisine(self) -> None:
@@ -331,15 +328,39 @@ def _read(name_or_path: str | Path) -> tuple[dict, str]:
             return tomllib.load(f), source
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{p}: invalid TOML: {exc}") from None
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(f"{p}: not UTF-8 text (byte {exc.start} is {exc.object[exc.start]:#04x}); "
+                            f"a scenario is a TOML file, which is UTF-8") from None
+
+
+#: What a scenario file must set (in the file or by an override): everything else has a default.
+REQUIRED_FIELDS = ("duration", "dt_control", "reference.type")
+
+
+def _check_required(data: dict, source: str) -> None:
+    def has(key: str) -> bool:
+        node = data
+        for part in key.split("."):
+            if not isinstance(node, dict) or part not in node:
+                return False
+            node = node[part]
+        return True
+
+    missing = [k for k in REQUIRED_FIELDS if not has(k)]
+    if missing:
+        raise ScenarioError(f"{source}: missing required field(s) {', '.join(missing)}: a scenario says how long to "
+                            f"run, at which control period, and which reference to follow")
 
 
 def load_scenario(name_or_path: str | Path, overrides: dict[str, Any] | None = None) -> Scenario:
     """A validated :class:`Scenario` from a built-in name or a TOML path, with dotted overrides.
 
-    A relative ``reference.table_file`` is looked up next to the scenario file, then in the
+    The file (with the overrides) must set :data:`REQUIRED_FIELDS`; an empty file is an error. A
+    relative ``reference.table_file`` is looked up next to the scenario file, then in the
     current folder, and stored as an absolute path (so the saved scenario names the file read)."""
     data, source = _read(name_or_path)
     data = apply_overrides(data, overrides)
+    _check_required(data, source)
     scenario = build(Scenario, data)
     scenario = _resolve_table(scenario, _folder_of(source))
     _validate_semantics(scenario)
@@ -441,7 +462,7 @@ def _check_task_reachable(sc: Scenario) -> None:
         t = np.linspace(0.0, min(sc.duration, sc.reference.period), 97)
         p, _, _ = task_path(sc.reference, t)
     q = np.asarray(sc.initial.q, float)
-    for ti, pi in zip(t, p):
+    for ti, pi in zip(t, p, strict=True):
         try:
             q = arm.ik(pi, q0=q)
         except ReachabilityError as exc:
