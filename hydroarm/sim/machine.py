@@ -69,14 +69,14 @@ def hydraulics_for(urdf_name: str, hydraulics: str = "", notify: bool = True) ->
         if not p.is_file():
             raise ScenarioError(f"hydraulics file {hydraulics!r} is neither shipped "
                                 f"({', '.join(sorted(set(urdf.HYDRAULICS.values())))}) nor a file")
-        return p, str(p)
+        return p, str(p.resolve())
     if urdf_name in urdf.VARIANTS:
         name = urdf.HYDRAULICS[urdf_name]
         return urdf.hydraulics_path(name), name
     u = resolve_urdf(urdf_name)
     beside = u.with_name(u.stem + ".hydraulics.toml")
     if beside.is_file():
-        return beside, str(beside)
+        return beside, str(beside.resolve())
     if u.name in urdf.VARIANTS and u.resolve() == urdf.path(u.name):  # a shipped variant by its path
         name = urdf.HYDRAULICS[u.name]
         return urdf.hydraulics_path(name), name
@@ -130,7 +130,10 @@ def load_machine(urdf_name: str, hydraulics: str = "", overrides: dict | None = 
         arm = None
         lower, upper = _limits(str(u.resolve()), u.stat().st_mtime_ns)
     check_covers(acts, lower, upper, f"{where}: URDF {urdf_name}, hydraulics {name}")
-    return Machine(arm, acts, h, urdf_name, name)
+    from hydroarm import urdf
+
+    recorded = urdf_name if urdf_name in urdf.VARIANTS else str(u.resolve())  # a record that reloads anywhere
+    return Machine(arm, acts, h, recorded, name)
 
 
 def _overrides(section) -> dict:
