@@ -42,8 +42,8 @@ def finish_step(x, k, a, a_prev, noisy, noise, std, meas, ref, e_scale, lo, hi, 
     ``noisy``: the measurement is x + std ⊙ noise (``std`` = angle, velocity, pressure noise
     stds, ``noise`` the 12 standard normal draws of the sample, as SensorModel.measure lays them
     out); else it is ``meas`` (12) as given. ``ref`` is (n, 9) [q_d, q̇_d, q̈_d], row k is used.
-    obs[0:21] ← measured q, q̇, p (× p_scale), reference; obs[prev_at:prev_at + 3] ← a_prev when
-    prev_at >= 0. terms ← [tracking (Track), valve travel, effort, saturation, termination].
+    obs[0:21] ← measured q, q̇, p (× p_scale), reference; obs[prev_at:prev_at + 3] ← a (the command
+    just applied, the next decision's previous one) when prev_at >= 0. terms ← [tracking (Track), valve travel, effort, saturation, termination].
     Returns 0 (running), 1 (diverged: not finite or past the bounds) or 2 (joint past its limit).
     """
     status = 0
@@ -79,7 +79,7 @@ def finish_step(x, k, a, a_prev, noisy, noise, std, meas, ref, e_scale, lo, hi, 
             obs[12 + j] = ref[k, j]
         if prev_at >= 0:
             for i in range(3):
-                obs[prev_at + i] = a_prev[i]
+                obs[prev_at + i] = a[i]
     e2 = 0.0
     travel = 0.0
     effort = 0.0

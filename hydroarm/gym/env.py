@@ -37,6 +37,7 @@ from hydroarm.sim.simulate import PRESSURE_BOUND, VELOCITY_BOUND, build_plant
 __all__ = ["HydroarmEnv", "ReachEnv", "TrackEnv"]
 
 _ZERO3 = np.zeros(3)
+_NEVER = 1 << 62
 _TERMS = ("tracking", "valve_travel", "effort", "saturation", "divergence")
 
 
@@ -78,7 +79,9 @@ class HydroarmEnv(gym.Env):
         self._e_scale = 1.0 / math.radians(c.tracking_scale_deg)
         self._d_scale = 1.0 / c.reach.distance_scale_m
         self._w = np.array([getattr(c.reward, k) for k in _TERMS])
+        self._wl = self._w.tolist()
         self._times = np.arange(self.n_steps + 1) * self.dt
+        self._tl = self._times.tolist()
         self._ref_fixed = None
         if self.task == "track":  # the same reference every episode: evaluated once
             self._ref_fixed = evaluate_reference(sc.reference, self._times, arm=self.arm, q_start=self._q0)
@@ -100,6 +103,7 @@ class HydroarmEnv(gym.Env):
         bound = {"q": 4 * math.pi, "qd": 2 * VELOCITY_BOUND, "p": 2 * PRESSURE_BOUND * self._p_scale,
                  "q_d": 4 * math.pi, "qd_d": 1e6, "qdd_d": 1e6, "target": 10.0, "previous_action": 1.0}
         high = np.concatenate([np.full(sl.stop - sl.start, bound[name]) for name, sl in self.obs_layout.items()])
+        high = high.astype(self._dtype)
         self.observation_space = spaces.Box(-high, high, shape=(i,), dtype=self._dtype)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(3,), dtype=self._dtype)
         self._obs = np.zeros(i)
@@ -172,8 +176,13 @@ class HydroarmEnv(gym.Env):
         if changes:
             acts = acts.replace(**changes)
         self.arm.set_payload(self._pay_masses[0])
+        self._payload = float(self._pay_masses[0])
         self.plant = Plant(self.arm, acts, joint_friction=self._fric0 + fric)
+        # sample index of each change (times on the control grid; a change between samples acts
+        # from the next sample on, as in the simulator)
+        self._pay_ticks = [int(math.ceil(t / self.dt - 1e-9)) for t in self._pay_times]
         self._next_pay = 1
+        self._next_tick = self._pay_ticks[1] if len(self._pay_ticks) > 1 else _NEVER
 
         s = self.scenario.sensors
         if noise != 1.0:
@@ -199,6 +208,7 @@ class HydroarmEnv(gym.Env):
         self._k = 0
         self._a_prev[:] = 0.0
         self._a[:] = 0.0
+        self._u[:] = 0.0
         self._ref9 = np.ascontiguousarray(np.hstack(self._ref))
         if self.target is not None:
             self._obs[21:24] = self.target
@@ -210,7 +220,7 @@ class HydroarmEnv(gym.Env):
         self._finish()
         if self.render_mode == "human":
             self.render()
-        return self._obs.astype(self._dtype), self._info(None)
+        return self._obs.astype(self._dtype), {"t": 0.0, "payload_kg": self._payload}
 
     # ------------------------------------------------------------------ one control period
     def step(self, action):
@@ -232,10 +242,11 @@ class HydroarmEnv(gym.Env):
         self._k += 1
         k = self._k
         self.payload_changed = False
-        tk = self._times[k]
-        while self._next_pay < len(self._pay_times) and tk >= self._pay_times[self._next_pay] - 1e-12:
+        while k >= self._next_tick:  # the payload of the new sample time (on the control grid)
             self.plant.set_payload(self._pay_masses[self._next_pay])
+            self._payload = self._pay_masses[self._next_pay]
             self._next_pay += 1
+            self._next_tick = self._pay_ticks[self._next_pay] if self._next_pay < len(self._pay_ticks) else _NEVER
             self.payload_changed = True
         status = self._finish()
         terms = self._terms
@@ -243,12 +254,14 @@ class HydroarmEnv(gym.Env):
         if self.target is not None:  # Reach: the tracking term is the end effector's distance
             e = (self.arm.ee_position(self.x[0:3]) - self.target) * self._d_scale if status != 1 else _ZERO3
             terms[0] = e @ e
-        reward = -float(self._w @ terms)
-        self._a_prev[:] = self._a
+        tl = terms.tolist()
+        w = self._wl
+        reward = -(w[0] * tl[0] + w[1] * tl[1] + w[2] * tl[2] + w[3] * tl[3] + w[4] * tl[4])
+        self._a, self._a_prev = self._a_prev, self._a  # this command is the next step's previous one
         truncated = (k >= self.n_steps) and not terminated
-        info = self._info(terms)
-        info["diverged"] = status == 1
-        info["joint_limit"] = status == 2
+        info = {"t": self._tl[k], "payload_kg": self._payload, "reward_tracking": tl[0], "reward_valve_travel": tl[1],
+                "reward_effort": tl[2], "reward_saturation": tl[3], "reward_divergence": tl[4],
+                "diverged": status == 1, "joint_limit": status == 2}
         if self.render_mode == "human":
             self.render()
         return self._obs.astype(self._dtype), reward, terminated, truncated, info
@@ -264,13 +277,6 @@ class HydroarmEnv(gym.Env):
         return finish_step(x, self._k, self._a, self._a_prev, self._fast_sensors, self._noise, self._std,
                            self._meas, self._ref9, self._e_scale, self._lo, self._hi, self._p_scale,
                            VELOCITY_BOUND, PRESSURE_BOUND, self._prev_at, self._obs, self._terms)
-
-    def _info(self, terms) -> dict:
-        info = {"t": float(self._times[self._k]), "payload_kg": float(self.arm.payload_kg)}
-        if terms is not None:
-            for name, v in zip(_TERMS, terms):
-                info[f"reward_{name}"] = float(v)
-        return info
 
     @property
     def t(self) -> float:

@@ -28,16 +28,16 @@ _INFO_BOOLS = ("diverged", "joint_limit")
 class BatchVectorEnv(VectorEnv):
     """``num_envs`` copies of one environment, stepped in one compiled call.
 
-    ``parallel``: spread the plants over numba's threads (``None``: when there are more envs
-    than one and more than one thread). Other arguments as for :class:`HydroarmEnv`.
+    ``parallel``: spread the plants over numba's threads (default ``False``: on a shared
+    machine numba's OpenMP layer spin-waits at every call and was 10× slower than one thread;
+    with ``NUMBA_THREADING_LAYER=workqueue`` or ``OMP_WAIT_POLICY=passive`` it is about as fast
+    as one thread there, docs/gym.md). Other arguments as for :class:`HydroarmEnv`.
     """
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP}
 
     def __init__(self, num_envs: int = 8, config=None, *, task: str | None = None, randomise: bool = True,
-                 parallel: bool | None = None, copy: bool = True, **overrides) -> None:
-        import numba
-
+                 parallel: bool = False, copy: bool = True, **overrides) -> None:
         if int(num_envs) < 1:
             raise ValueError(f"num_envs must be >= 1, got {num_envs!r}")
         self.num_envs = n = int(num_envs)
@@ -50,8 +50,6 @@ class BatchVectorEnv(VectorEnv):
         self.spec = None
         self.render_mode = None
         self.copy = copy
-        if parallel is None:
-            parallel = n > 1 and numba.get_num_threads() > 1
         self._kernel = rk4_batch_parallel if parallel else rk4_batch
         self.X = np.zeros((n, e0.x.size))
         for i, env in enumerate(self.envs):

@@ -1,0 +1,72 @@
+"""The controllers as policies: AFBSMC in Track-v0 is the simulator's AFBSMC run."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+gym = pytest.importorskip("gymnasium", reason="hydroarm.gym needs the gym extra")
+
+import hydroarm  # noqa: E402
+import hydroarm.gym  # noqa: E402
+from hydroarm.gym import ControllerPolicy, evaluate  # noqa: E402
+
+
+def _rollout(env, policy, seed, options):
+    obs, _ = env.reset(seed=seed, options=options)
+    policy.reset()
+    base = env.unwrapped
+    q, u = [base.x[0:3].copy()], []
+    while True:
+        a = policy(obs)
+        u.append(a * base.voltage_limit)
+        obs, _, term, trunc, _ = env.step(a)
+        if term or trunc:
+            return np.array(q), np.array(u), term
+        q.append(base.x[0:3].copy())  # the simulator logs each sample before stepping
+
+
+@pytest.mark.parametrize("overrides", [{}, {"plant.flow_gain_scale": 0.85, "plant.joint_friction": [3.0, 0.5, 1.0],
+                                            "payload.times": [0.0, 0.2], "payload.masses": [2.0, 14.0]}])
+def test_afbsmc_policy_reproduces_the_simulator(overrides):
+    duration = 0.4
+    sc = hydroarm.load_scenario("paper-sim-sine", overrides={"duration": duration, **overrides})
+    res = hydroarm.simulate(sc, progress=False)
+    env = gym.make("hydroarm/Track-v0", randomise=False, episode_s=duration, scenario_overrides=overrides)
+    policy = ControllerPolicy(env, "afbsmc")
+    # the simulator's sensor stream is seeded by the scenario's seed
+    q, u, term = _rollout(env, policy, seed=123, options={"sensor_seed": sc.seed})
+    assert not term and q.shape == res.q.shape
+    # the same arithmetic in the same order: equal to rounding (u/15·15 is not always exact)
+    np.testing.assert_allclose(q, res.q, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(u, res.u, rtol=0, atol=1e-9)
+    m = res.metrics()
+    q_d = env.unwrapped.reference[0][: len(q)]
+    np.testing.assert_array_equal(q_d, res.q_d)
+    np.testing.assert_allclose(np.sqrt(np.mean((q - q_d) ** 2, axis=0)), m["rmse_rad"], rtol=1e-10)
+    env_m = hydroarm.gym.evaluate(env, ControllerPolicy(env, "afbsmc"), seeds=[123])[0]  # (its own RMSE)
+    assert env_m["steps"] == len(q)
+    # and the payload the plant carried is the scenario's schedule
+    assert env.unwrapped.plant.arm.payload_kg == sc.payload.mass_at(duration) == res.payload_kg[-1]
+    env.close()
+
+
+def test_a_different_sensor_stream_gives_a_different_run():
+    sc = hydroarm.load_scenario("paper-sim-sine", overrides={"duration": 0.1})
+    res = hydroarm.simulate(sc, progress=False)
+    env = gym.make("hydroarm/Track-v0", randomise=False, episode_s=0.1)
+    q, _, _ = _rollout(env, ControllerPolicy(env), seed=0, options={"sensor_seed": sc.seed + 1})
+    assert np.abs(q - res.q).max() > 1e-9
+    env.close()
+
+
+def test_evaluate_compares_policies_on_the_same_seeds():
+    env = gym.make("hydroarm/Track-v0", episode_s=0.15)
+    zero = evaluate(env, lambda obs: np.zeros(3), seeds=[1, 2])
+    afb = evaluate(env, ControllerPolicy(env, "afbsmc"), seeds=[1, 2])
+    again = evaluate(env, ControllerPolicy(env, "afbsmc"), seeds=[1, 2])
+    assert [r["return"] for r in afb] == [r["return"] for r in again]
+    assert all(r["steps"] == 150 for r in afb + zero)
+    # AFBSMC moves toward the reference from the start, a closed valve does not
+    assert all(a["rmse_deg"] < z["rmse_deg"] for a, z in zip(afb, zero))
+    env.close()
