@@ -80,7 +80,7 @@ class BatchVectorEnv(VectorEnv):
         self._body[i] = p.body
 
     def reset(self, *, seed: int | list[int] | None = None, options: dict | None = None):
-        super().reset(seed=seed)
+        super().reset(seed=seed if isinstance(seed, int) else None)
         if seed is None:
             seeds = [None] * self.num_envs
         elif isinstance(seed, int):
@@ -114,8 +114,10 @@ class BatchVectorEnv(VectorEnv):
                 self.U[i] = envs[i].begin_step(actions[i])
         self._kernel(self.X, self.U, self._dt_plant, self._sub, self._prm, self._fric, self._spool, self._body,
                      active)
-        infos = {k: np.zeros(n) for k in _INFO_FLOATS}
-        infos.update({k: np.zeros(n, dtype=np.bool_) for k in _INFO_BOOLS})
+        infos = {}
+        if active.any():
+            infos = {k: np.zeros(n) for k in _INFO_FLOATS}
+            infos.update({k: np.zeros(n, dtype=np.bool_) for k in _INFO_BOOLS})
         for i in range(n):
             if not active[i]:
                 self._rew[i] = 0.0
@@ -129,16 +131,18 @@ class BatchVectorEnv(VectorEnv):
                 infos[k][i] = info[k]
             for k in _INFO_BOOLS:
                 infos[k][i] = info[k]
-        mask = active.copy()
-        for k in _INFO_FLOATS + _INFO_BOOLS:
-            infos["_" + k] = mask
-        for i, info in reset_infos:  # a reset env reports its reset info (t, payload_kg) only
+        if infos:
+            mask = active.copy()
+            for k in _INFO_FLOATS + _INFO_BOOLS:
+                infos["_" + k] = mask
+        if reset_infos:  # a reset env reports its reset info (t, payload_kg) only
+            reset_mask = active.copy()
             for k in ("t", "payload_kg"):
-                infos[k][i] = info[k]
-        if reset_infos:
-            reset_mask = mask.copy()
-            for i, _ in reset_infos:
+                infos.setdefault(k, np.zeros(n))
+            for i, info in reset_infos:
                 reset_mask[i] = True
+                for k in ("t", "payload_kg"):
+                    infos[k][i] = info[k]
             infos["_t"] = infos["_payload_kg"] = reset_mask
         self._autoreset = self._term | self._trunc
         obs = self._obs.copy() if self.copy else self._obs
