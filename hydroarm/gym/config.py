@@ -96,6 +96,8 @@ class EnvConfig:
     task: str = field("track", choices=TASKS)
     scenario: str = field("paper-sim-sine", doc="built-in scenario name or TOML path (plant, sensors, reference)")
     scenario_overrides: dict = field(default_factory=dict, doc="dotted scenario keys, e.g. plant.supply_bar")
+    initial: str = field("scenario", choices=("scenario", "reference"),
+                         doc="Track: start at the scenario's initial state or on the reference (q_d(0), q̇_d(0))")
     episode_s: float = field(10.0, gt=0.0, unit="s", doc="truncation time (a multiple of the scenario's dt_control)")
     dtype: str = field("float64", choices=("float64", "float32"), doc="dtype of the observation and action Boxes")
     obs_previous_action: bool = field(True, doc="append the previous normalised command to the observation")
@@ -115,6 +117,7 @@ class EnvConfig:
 TASK_DEFAULTS: dict[str, dict[str, Any]] = {
     "track": {
         "task": "track",
+        "initial": "reference",
         "episode_s": 10.0,
         "randomise.payload_schedule": "random",
         "randomise.payload_kg": [0.0, 20.0],
@@ -123,6 +126,7 @@ TASK_DEFAULTS: dict[str, dict[str, Any]] = {
         "randomise.bulk_modulus_scale": [0.8, 1.2],
         "randomise.joint_friction": [0.0, 5.0],
         "randomise.sensor_noise_scale": [0.5, 2.0],
+        "randomise.initial_q_deg": 2.0,
     },
     "reach": {
         "task": "reach",
@@ -138,8 +142,10 @@ TASK_DEFAULTS: dict[str, dict[str, Any]] = {
     },
 }
 
-#: Every randomisation off: the scenario as written (sensor noise still drawn, seeded).
+#: Every randomisation off and the scenario's initial state: the scenario as ``hydroarm.simulate``
+#: runs it (the sensor noise is still drawn, from the seeded stream).
 NO_RANDOMISATION: dict[str, Any] = {
+    "initial": "scenario",
     "randomise.payload_schedule": "scenario",
     "randomise.flow_gain_scale": [1.0, 1.0],
     "randomise.bulk_modulus_scale": [1.0, 1.0],

@@ -191,8 +191,11 @@ class HydroarmEnv(gym.Env):
                                     pressure_noise_Pa=s.pressure_noise_Pa * noise)
         self.sensors = SensorModel(s, self.dt, sensor_seed)
 
-        q0 = np.clip(self._q0 + dq0, self.arm.lower_limits, self.arm.upper_limits)
-        self.x[:] = self.plant.initial_state(q0, self._qd0)
+        q0, qd0 = self._q0, self._qd0
+        if self.task == "track" and self.config.initial == "reference":
+            q0, qd0 = self._ref_fixed[0][0], self._ref_fixed[1][0]
+        q0 = np.clip(q0 + dq0, self.arm.lower_limits, self.arm.upper_limits)
+        self.x[:] = self.plant.initial_state(q0, qd0)
         if self.task == "track":
             self._ref = self._ref_fixed
             self.target = None

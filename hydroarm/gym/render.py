@@ -83,9 +83,9 @@ def _matplotlib_frame(env, q, q_d) -> np.ndarray:
         w, h = FRAME_SIZE
         fig = Figure(figsize=(w / 100, h / 100), dpi=100)
         FigureCanvasAgg(fig)
-        ax = fig.add_axes((0.08, 0.08, 0.9, 0.86))
-        ref_line, = ax.plot([], [], "-o", color="0.7", lw=4, label="reference")
-        arm_line, = ax.plot([], [], "-o", color="tab:orange", lw=5, label="arm")
+        ax = fig.add_axes((0.1, 0.13, 0.87, 0.79))
+        ref_line, = ax.plot([], [], "-o", color="0.7", lw=4)
+        arm_line, = ax.plot([], [], "-o", color="tab:orange", lw=5)
         load = ax.scatter([], [], marker="s", color="0.3")
         title = ax.set_title("")
         ax.set_xlim(-1.2, 1.2)
@@ -93,7 +93,7 @@ def _matplotlib_frame(env, q, q_d) -> np.ndarray:
         ax.set_aspect("equal")
         ax.set_xlabel("r [m] (horizontal, in the arm's plane)")
         ax.set_ylabel("z [m]")
-        ax.legend(loc="upper right", fontsize=8)
+        ax.text(0.02, 0.97, "arm (orange), reference (grey)", transform=ax.transAxes, va="top", fontsize=8)
         env._figure = (fig, arm_line, ref_line, load, title)
     fig, arm_line, ref_line, load, title = env._figure
 
