@@ -1,10 +1,14 @@
-"""A batch of plants advanced one control period in one compiled call (the batch vector env).
+"""Compiled pieces of the environments: a batch of plants advanced one control period in one
+call (the batch vector env), and the observation, reward terms and termination of one step.
 
 Each row of ``X`` is one plant's state; row i is stepped by :func:`hydroarm.sim._rk4.rk4_steps`
 with its own valve command ``U[i]``, actuator parameters ``PRM[i]``, friction and end stops
 ``FRIC[i]`` and rigid body ``BODY[i]`` (:func:`hydroarm.sim._rigid.pack_model`), exactly as
 :meth:`hydroarm.sim.plant.Plant.step` would step it alone. Rows with ``active[i] == False`` are
 left as they are. :func:`rk4_batch_parallel` spreads the rows over numba's threads.
+
+:func:`finish_step` is the per-step work of :class:`hydroarm.gym.env.HydroarmEnv` after the plant
+moved, in one call (tested against its definitions and ``SensorModel.measure``, tests/gym).
 """
 
 from __future__ import annotations
@@ -42,8 +46,9 @@ def finish_step(x, k, a, a_prev, noisy, noise, std, meas, ref, e_scale, lo, hi, 
     ``noisy``: the measurement is x + std ⊙ noise (``std`` = angle, velocity, pressure noise
     stds, ``noise`` the 12 standard normal draws of the sample, as SensorModel.measure lays them
     out); else it is ``meas`` (12) as given. ``ref`` is (n, 9) [q_d, q̇_d, q̈_d], row k is used.
-    obs[0:21] ← measured q, q̇, p (× p_scale), reference; obs[prev_at:prev_at + 3] ← a (the command
-    just applied, the next decision's previous one) when prev_at >= 0. terms ← [tracking (Track), valve travel, effort, saturation, termination].
+    obs[0:21] ← measured q, q̇, p (× p_scale), reference; obs[prev_at:prev_at + 3] ← a (the
+    command just applied, the next decision's previous one) when prev_at >= 0. terms ←
+    [tracking (Track), valve travel, effort, saturation, termination].
     Returns 0 (running), 1 (diverged: not finite or past the bounds) or 2 (joint past its limit).
     """
     status = 0

@@ -83,7 +83,7 @@ class ReachSection:
     distance_scale_m: float = field(0.01, gt=0.0, unit="m", doc="distance of tracking term 1")
 
     def __post_init__(self) -> None:
-        for i, (lo, hi) in enumerate(zip(self.target_low_deg, self.target_high_deg)):
+        for i, (lo, hi) in enumerate(zip(self.target_low_deg, self.target_high_deg, strict=True)):
             if hi < lo:
                 raise ScenarioError(f"reach.target_high_deg[{i}] = {hi:g} [deg] is below "
                                     f"reach.target_low_deg[{i}] = {lo:g} [deg]")

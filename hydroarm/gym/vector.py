@@ -90,7 +90,7 @@ class BatchVectorEnv(VectorEnv):
             if len(seeds) != self.num_envs:
                 raise ValueError(f"{len(seeds)} seeds for {self.num_envs} envs")
         infos = {}
-        for i, (env, s) in enumerate(zip(self.envs, seeds)):
+        for i, (env, s) in enumerate(zip(self.envs, seeds, strict=True)):
             self._obs[i], info = env.reset(seed=s, options=options)
             self._pack(i)
             infos = self._add_info(infos, info, i)

@@ -9,8 +9,9 @@ import pytest
 
 gym = pytest.importorskip("gymnasium", reason="hydroarm.gym needs the gym extra")
 
-import hydroarm.gym  # noqa: E402  (registers the environments)
 from gymnasium.utils.env_checker import check_env  # noqa: E402
+
+import hydroarm.gym  # noqa: E402  (registers the environments)
 from hydroarm.errors import ScenarioError  # noqa: E402
 from hydroarm.sim.scenario import load_scenario  # noqa: E402
 from hydroarm.sim.sensors import SensorModel  # noqa: E402
@@ -67,7 +68,7 @@ def test_randomisation_reaches_the_plant(envs):
     p = env.episode_params
     nominal = env._acts0
     acts = env.plant.actuators
-    for i, (v0, v) in enumerate(zip(nominal.valves, acts.valves)):
+    for i, (v0, v) in enumerate(zip(nominal.valves, acts.valves, strict=True)):
         assert v.flow_gain == pytest.approx(v0.flow_gain * p["flow_gain_scale"][i], rel=1e-15)
     assert len(set(np.round(p["flow_gain_scale"], 12))) == 3  # drawn per joint
     assert acts.fluid.bulk_modulus == pytest.approx(nominal.fluid.bulk_modulus * p["bulk_modulus_scale"], rel=1e-15)
@@ -180,7 +181,7 @@ def test_truncation_on_time_and_termination_at_a_joint_limit():
     env = gym.make("hydroarm/Track-v0", episode_s=3.0, randomise=False,
                    scenario_overrides={"initial.q": [1.9, 0.6, 0.8]}).unwrapped
     env.reset(seed=0)
-    for k in range(3000):
+    for k in range(3000):  # noqa: B007  (k is checked after the loop)
         _, r, term, trunc, info = env.step(np.array([1.0, 0.0, 0.0]))
         if term:
             break

@@ -68,5 +68,5 @@ def test_evaluate_compares_policies_on_the_same_seeds():
     assert [r["return"] for r in afb] == [r["return"] for r in again]
     assert all(r["steps"] == 150 for r in afb + zero)
     # AFBSMC moves toward the reference from the start, a closed valve does not
-    assert all(a["rmse_deg"] < z["rmse_deg"] for a, z in zip(afb, zero))
+    assert all(a["rmse_deg"] < z["rmse_deg"] for a, z in zip(afb, zero, strict=True))
     env.close()

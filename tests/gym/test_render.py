@@ -7,8 +7,9 @@ import pytest
 
 gym = pytest.importorskip("gymnasium", reason="hydroarm.gym needs the gym extra")
 
-import hydroarm.gym  # noqa: E402, F401
 from gymnasium.utils.passive_env_checker import env_render_passive_checker  # noqa: E402
+
+import hydroarm.gym  # noqa: E402, F401
 from hydroarm.gym import render  # noqa: E402
 
 

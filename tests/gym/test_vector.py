@@ -32,9 +32,9 @@ def test_batch_env_equals_sync_vector_env_through_autoresets(env_id, rng):
     actions = rng.uniform(-0.8, 0.8, (70, n, 3))  # two episodes and a bit: two autoresets
     ob, rb = _run(batch, 5, actions)
     os_, rs = _run(sync, 5, actions)
-    for k, (a, b) in enumerate(zip(ob, os_)):
+    for k, (a, b) in enumerate(zip(ob, os_, strict=True)):
         np.testing.assert_array_equal(a, b, err_msg=f"obs at step {k}")
-    for k, ((r1, t1, u1, i1), (r2, t2, u2, i2)) in enumerate(zip(rb, rs)):
+    for k, ((r1, t1, u1, i1), (r2, t2, u2, i2)) in enumerate(zip(rb, rs, strict=True)):
         np.testing.assert_array_equal(r1, r2, err_msg=f"reward at step {k}")
         np.testing.assert_array_equal(t1, t2)
         np.testing.assert_array_equal(u1, u2)
