@@ -5,6 +5,8 @@ period, 1 ms of arm time: 10 RK4 plant steps, the measurement, the reward).
 - ``gym.track_vec8.steps_per_s``: the batch vector env of 8 (every plant in one compiled call);
 - ``gym.track_vec8_parallel.steps_per_s``: the same with the plants spread over numba's threads;
 - ``gym.track_sync8.steps_per_s``: ``gymnasium.vector.SyncVectorEnv`` of 8, for comparison;
+- ``gym.track_vec8_dt5e-4.steps_per_s``: the batch env of 8 with RK4 at 5e-4 s (2 steps per
+  period instead of 10; its accuracy is in docs/gym.md);
 - ``gym.plant.period_us``: ``Plant.step`` of one control period alone (the floor per env step).
 
 Each figure is the best of 3 runs of 600 steps (after a warm-up), random actions in ±0.3.
@@ -46,7 +48,8 @@ def run() -> dict:
 
     acts8 = rng.uniform(-0.3, 0.3, (STEPS, 8, 3))
     for name, kwargs in (("track_vec8", {}), ("track_vec8_parallel", {"parallel": True}),
-                         ("track_sync8", {"vectorization_mode": "sync"})):
+                         ("track_sync8", {"vectorization_mode": "sync"}),
+                         ("track_vec8_dt5e-4", {"scenario_overrides": {"dt_plant": 5e-4}})):
         venv = gym.make_vec("hydroarm/Track-v0", num_envs=8, **kwargs)
         venv.reset(seed=0)
         for a in acts8[:50]:

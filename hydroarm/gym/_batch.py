@@ -19,7 +19,7 @@ from numba import njit, prange
 
 from hydroarm.sim._rk4 import rk4_steps
 
-__all__ = ["finish_step", "rk4_batch", "rk4_batch_parallel"]
+__all__ = ["begin_batch", "finish_batch", "finish_step", "outcome_batch", "rk4_batch", "rk4_batch_parallel"]
 
 
 @njit(cache=True)
@@ -103,3 +103,50 @@ def finish_step(x, k, a, a_prev, noisy, noise, std, meas, ref, e_scale, lo, hi, 
     terms[3] = sat
     terms[4] = 1.0 if status != 0 else 0.0
     return status
+
+
+@njit(cache=True)
+def begin_batch(actions, A, U, v_limit, active, K, next_tick):
+    """A[i] ← actions[i] clipped to [−1, 1], U[i] ← A[i] · v_limit [V], K[i] += 1, for the
+    active rows; returns how many of them reach their next payload change (K[i] >= next_tick[i])."""
+    due = 0
+    for i in range(A.shape[0]):
+        if active[i]:
+            for j in range(3):
+                a = min(max(actions[i, j], -1.0), 1.0)
+                A[i, j] = a
+                U[i, j] = a * v_limit
+            K[i] += 1
+            if K[i] >= next_tick[i]:
+                due += 1
+    return due
+
+
+@njit(cache=True)
+def finish_batch(X, K, A, A_prev, noisy, NOISE, STD, MEAS, REF, e_scale, lo, hi, p_scale, v_bound, p_bound,
+                 prev_at, OBS, TERMS, active, STATUS):
+    """:func:`finish_step` for every active row (row i of each batch array is env i's)."""
+    for i in range(X.shape[0]):
+        if active[i]:
+            STATUS[i] = finish_step(X[i], K[i], A[i], A_prev[i], noisy, NOISE[i], STD[i], MEAS[i], REF[i], e_scale,
+                                    lo, hi, p_scale, v_bound, p_bound, prev_at, OBS[i], TERMS[i])
+
+
+@njit(cache=True)
+def outcome_batch(TERMS, w, STATUS, K, n_steps, A, A_prev, active, REW, TERM, TRUNC):
+    """Rewards (−Σ w·terms, summed left to right as HydroarmEnv.end_step does), terminations,
+    truncations; A_prev[i] ← A[i]. Inactive rows (just reset) get 0 and False."""
+    for i in range(TERMS.shape[0]):
+        if active[i]:
+            r = 0.0
+            for j in range(w.size):
+                r += w[j] * TERMS[i, j]
+            REW[i] = -r
+            TERM[i] = STATUS[i] != 0
+            TRUNC[i] = K[i] >= n_steps and STATUS[i] == 0
+            for j in range(3):
+                A_prev[i, j] = A[i, j]
+        else:
+            REW[i] = 0.0
+            TERM[i] = False
+            TRUNC[i] = False

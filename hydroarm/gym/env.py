@@ -245,12 +245,8 @@ class HydroarmEnv(gym.Env):
         self._k += 1
         k = self._k
         self.payload_changed = False
-        while k >= self._next_tick:  # the payload of the new sample time (on the control grid)
-            self.plant.set_payload(self._pay_masses[self._next_pay])
-            self._payload = self._pay_masses[self._next_pay]
-            self._next_pay += 1
-            self._next_tick = self._pay_ticks[self._next_pay] if self._next_pay < len(self._pay_ticks) else _NEVER
-            self.payload_changed = True
+        if k >= self._next_tick:
+            self.apply_payload()
         status = self._finish()
         terms = self._terms
         terminated = status != 0
@@ -268,6 +264,15 @@ class HydroarmEnv(gym.Env):
         if self.render_mode == "human":
             self.render()
         return self._obs.astype(self._dtype), reward, terminated, truncated, info
+
+    def apply_payload(self) -> None:
+        """Set the payload of the current sample time (schedule times lie on the control grid)."""
+        while self._k >= self._next_tick:
+            self.plant.set_payload(self._pay_masses[self._next_pay])
+            self._payload = self._pay_masses[self._next_pay]
+            self._next_pay += 1
+            self._next_tick = self._pay_ticks[self._next_pay] if self._next_pay < len(self._pay_ticks) else _NEVER
+            self.payload_changed = True
 
     def _finish(self) -> int:
         """Measure (the sensor model's noise stream) and fill the observation and reward terms."""

@@ -16,13 +16,12 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from hydroarm.gym._batch import rk4_batch, rk4_batch_parallel
+from hydroarm.gym._batch import begin_batch, finish_batch, outcome_batch, rk4_batch, rk4_batch_parallel
 from hydroarm.gym.env import _TERMS, HydroarmEnv
+from hydroarm.sim.simulate import PRESSURE_BOUND, VELOCITY_BOUND
 
 __all__ = ["BatchVectorEnv", "ReachVectorEnv", "TrackVectorEnv"]
 
-_INFO_FLOATS = ("t", "payload_kg", *(f"reward_{k}" for k in _TERMS))
-_INFO_BOOLS = ("diverged", "joint_limit")
 
 
 class BatchVectorEnv(VectorEnv):
@@ -51,18 +50,36 @@ class BatchVectorEnv(VectorEnv):
         self.render_mode = None
         self.copy = copy
         self._kernel = rk4_batch_parallel if parallel else rk4_batch
+        # every env's per-step arrays are rows of batch arrays (its reset fills them in place)
         self.X = np.zeros((n, e0.x.size))
+        self.A = np.zeros((n, 3))
+        self.A_prev = np.zeros((n, 3))
+        self.OBS = np.zeros((n, e0._obs.size))
+        self.TERMS = np.zeros((n, e0._terms.size))
+        self.NOISE = np.zeros((n, 12))
+        self.MEAS = np.zeros((n, 12))
+        self.STD = np.zeros((n, 3))
         for i, env in enumerate(self.envs):
-            env.x = self.X[i]
+            env.x, env._a, env._a_prev, env._obs = self.X[i], self.A[i], self.A_prev[i], self.OBS[i]
+            env._terms, env._noise, env._meas, env._std = self.TERMS[i], self.NOISE[i], self.MEAS[i], self.STD[i]
+        self.K = np.zeros(n, dtype=np.int64)
+        self.NEXT_TICK = np.zeros(n, dtype=np.int64)
+        self.STATUS = np.zeros(n, dtype=np.int64)
+        self._all = np.arange(n)
+        self.PAYLOAD = np.zeros(n)
+        self.REF = np.zeros((n, e0.n_steps + 1, 9))
+        self._w = e0._w.copy()
+        self._times = e0._times
+        self._vlim = e0.voltage_limit
+        self._reach = e0.task == "reach"
+        self._finish_args = (e0._e_scale, e0._lo, e0._hi, e0._p_scale, VELOCITY_BOUND, PRESSURE_BOUND, e0._prev_at)
         self.U = np.zeros((n, 3))
         self._prm = self._fric = self._body = None
         self._spool = False
         self._active = np.ones(n, dtype=np.bool_)
         self._autoreset = np.zeros(n, dtype=np.bool_)
-        self._obs = np.zeros((n,) + e0.observation_space.shape, e0.observation_space.dtype)
-        self._rew = np.zeros(n)
-        self._term = np.zeros(n, dtype=np.bool_)
-        self._trunc = np.zeros(n, dtype=np.bool_)
+        self._dtype = e0.observation_space.dtype
+        self.n_steps_per_env = e0.n_steps
         self._dt_plant, self._sub = e0.dt_plant, e0.substeps
 
     # ------------------------------------------------------------------ packing the plants
@@ -78,6 +95,12 @@ class BatchVectorEnv(VectorEnv):
         self._prm[i] = p.prm
         self._fric[i] = p.fric
         self._body[i] = p.body
+        env = self.envs[i]
+        self.REF[i] = env._ref9
+        self.K[i] = env._k
+        self.NEXT_TICK[i] = env._next_tick
+        self.PAYLOAD[i] = env._payload
+        self._fast = env._fast_sensors
 
     def reset(self, *, seed: int | list[int] | None = None, options: dict | None = None):
         super().reset(seed=seed if isinstance(seed, int) else None)
@@ -91,50 +114,80 @@ class BatchVectorEnv(VectorEnv):
                 raise ValueError(f"{len(seeds)} seeds for {self.num_envs} envs")
         infos = {}
         for i, (env, s) in enumerate(zip(self.envs, seeds, strict=True)):
-            self._obs[i], info = env.reset(seed=s, options=options)
+            _, info = env.reset(seed=s, options=options)
             self._pack(i)
             infos = self._add_info(infos, info, i)
         self._autoreset[:] = False
-        return (self._obs.copy() if self.copy else self._obs), infos
+        obs = self.OBS.astype(self._dtype, copy=self.copy or self._dtype != np.float64)
+        return obs, infos
 
     def step(self, actions):
-        actions = np.asarray(actions)
         n = self.num_envs
         envs = self.envs
         active = self._active
         reset_infos = []
-        for i in range(n):
-            if self._autoreset[i]:
-                active[i] = False
-                self._obs[i], info = envs[i].reset()
+        if self._autoreset.any():
+            for i in np.flatnonzero(self._autoreset):
+                self.OBS[i], info = envs[i].reset()
                 self._pack(i)
                 reset_infos.append((i, info))
-            else:
-                active[i] = True
-                self.U[i] = envs[i].begin_step(actions[i])
+        np.logical_not(self._autoreset, out=active)
+        # the normalised command, clipped, and the valve voltages (HydroarmEnv.begin_step, batched)
+        actions = np.ascontiguousarray(actions, dtype=np.float64).reshape(n, 3)
+        K = self.K
+        n_due = begin_batch(actions, self.A, self.U, self._vlim, active, K, self.NEXT_TICK)
+        A = self.A
         self._kernel(self.X, self.U, self._dt_plant, self._sub, self._prm, self._fric, self._spool, self._body,
                      active)
-        infos = {}
-        if active.any():
-            infos = {k: np.zeros(n) for k in _INFO_FLOATS}
-            infos.update({k: np.zeros(n, dtype=np.bool_) for k in _INFO_BOOLS})
-        for i in range(n):
-            if not active[i]:
-                self._rew[i] = 0.0
-                self._term[i] = self._trunc[i] = False
-                continue
+        idx = np.flatnonzero(active) if reset_infos else self._all
+        due = np.flatnonzero(active & (K >= self.NEXT_TICK)) if n_due else ()
+        for i in due:  # payload changes
             env = envs[i]
-            self._obs[i], self._rew[i], self._term[i], self._trunc[i], info = env.end_step()
-            if env.payload_changed:
-                self._body[i] = env.plant.body
-            for k in _INFO_FLOATS:
-                infos[k][i] = info[k]
-            for k in _INFO_BOOLS:
-                infos[k][i] = info[k]
-        if infos:
+            env._k = int(K[i])
+            env.apply_payload()
+            self._body[i] = env.plant.body
+            self.NEXT_TICK[i] = env._next_tick
+            self.PAYLOAD[i] = env._payload
+        for i in idx:  # each env's own sensor noise stream (SensorModel.measure's layout)
+            env = envs[i]
+            env._k = int(K[i])
+            if self._fast:
+                env.sensors.rng.standard_normal(12, out=self.NOISE[i])
+            else:
+                x = self.X[i]
+                q_m, v_m, p_m = env.sensors.measure(x[0:3], x[3:6], x[6:12])
+                m = self.MEAS[i]
+                m[0:3], m[3:6], m[6:12] = q_m, v_m, p_m
+        finish_batch(self.X, K, A, self.A_prev, self._fast, self.NOISE, self.STD, self.MEAS, self.REF,
+                     *self._finish_args, self.OBS, self.TERMS, active, self.STATUS)
+        status = self.STATUS
+        if self._reach:  # the tracking term is the end effector's distance to the target
+            for i in idx:
+                env = envs[i]
+                if status[i] != 1:
+                    e = (env.arm.ee_position(self.X[i, 0:3]) - env.target) * env._d_scale
+                    self.TERMS[i, 0] = e @ e
+                else:
+                    self.TERMS[i, 0] = 0.0
+        rew, term, trunc = np.empty(n), np.empty(n, np.bool_), np.empty(n, np.bool_)
+        outcome_batch(self.TERMS, self._w, status, K, self.n_steps_per_env, A, self.A_prev, active, rew, term, trunc)
+        infos = {}
+        if idx.size:
             mask = active.copy()
-            for k in _INFO_FLOATS + _INFO_BOOLS:
-                infos["_" + k] = mask
+            if reset_infos:
+                t = np.where(active, self._times[np.minimum(K, self._times.size - 1)], 0.0)
+                terms = np.where(active[:, None], self.TERMS, 0.0)
+                infos = {"t": t, "_t": mask, "payload_kg": np.where(active, self.PAYLOAD, 0.0), "_payload_kg": mask}
+            else:
+                terms = self.TERMS
+                infos = {"t": self._times[K], "_t": mask, "payload_kg": self.PAYLOAD.copy(), "_payload_kg": mask}
+            for j, name in enumerate(_TERMS):
+                infos[f"reward_{name}"] = terms[:, j].copy()
+                infos[f"_reward_{name}"] = mask
+            infos["diverged"] = (status == 1) & active
+            infos["_diverged"] = mask
+            infos["joint_limit"] = (status == 2) & active
+            infos["_joint_limit"] = mask
         if reset_infos:  # a reset env reports its reset info (t, payload_kg) only
             reset_mask = active.copy()
             for k in ("t", "payload_kg"):
@@ -144,9 +197,12 @@ class BatchVectorEnv(VectorEnv):
                 for k in ("t", "payload_kg"):
                     infos[k][i] = info[k]
             infos["_t"] = infos["_payload_kg"] = reset_mask
-        self._autoreset = self._term | self._trunc
-        obs = self._obs.copy() if self.copy else self._obs
-        return obs, self._rew.copy(), self._term.copy(), self._trunc.copy(), infos
+        self._autoreset = term | trunc
+        if self._dtype != np.float64:
+            obs = self.OBS.astype(self._dtype)
+        else:
+            obs = self.OBS.copy() if self.copy else self.OBS
+        return obs, rew, term, trunc, infos
 
     def close_extras(self, **kwargs) -> None:
         for env in self.envs:
