@@ -70,3 +70,32 @@ def test_evaluate_compares_policies_on_the_same_seeds():
     # AFBSMC moves toward the reference from the start, a closed valve does not
     assert all(a["rmse_deg"] < z["rmse_deg"] for a, z in zip(afb, zero, strict=True))
     env.close()
+
+
+def test_rk4_at_5e4_s_stays_close_to_the_paper_step():
+    """The speed option of docs/gym.md: RK4 at 5e-4 s (2 steps per period) against 1e-4 s."""
+    runs = []
+    for dt_plant in (1e-4, 5e-4):
+        env = gym.make("hydroarm/Track-v0", randomise=False, episode_s=0.5, scenario_overrides={"dt_plant": dt_plant})
+        assert env.unwrapped.substeps == round(1e-3 / dt_plant)
+        q, _, term = _rollout(env, ControllerPolicy(env, "afbsmc"), seed=0, options={"sensor_seed": 1})
+        assert not term
+        runs.append(q)
+        env.close()
+    err = np.abs(runs[1] - runs[0]).max()
+    assert 0.0 < err < 1e-5  # [rad]
+
+
+def test_example_evaluates_afbsmc(tmp_path):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parents[2] / "examples" / "gym_baseline.py"
+    proc = subprocess.run([sys.executable, str(script), "--episode-s", "0.05", "--seeds", "0"], capture_output=True,
+                          text=True, timeout=300, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "afbsmc" in proc.stdout and "closed valve" in proc.stdout
+    bad = subprocess.run([sys.executable, str(script), "--episode-s", "-1"], capture_output=True, text=True,
+                         timeout=300, cwd=tmp_path)
+    assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1
