@@ -211,3 +211,23 @@ def test_float32_and_normalised_pressures():
     assert env.observation_space.contains(obs)
     assert math.isclose(env.supply_pressure, 100e5)
     env.close()
+
+
+def test_config_from_toml_and_back(tmp_path):
+    from hydroarm.gym import EnvConfig, make_config
+
+    p = tmp_path / "env.toml"
+    p.write_text('task = "reach"\nepisode_s = 0.5\n[reward]\nvalve_travel = 0.25\n[randomise]\n'
+                 'payload_kg = [2.0, 3.0]\n[scenario_overrides]\n"plant.supply_bar" = 120.0\n')
+    c = make_config(str(p))
+    assert isinstance(c, EnvConfig) and c.task == "reach" and c.episode_s == 0.5
+    assert c.reward.valve_travel == 0.25 and c.reward.tracking == 1.0  # the rest: defaults
+    assert c.randomise.payload_kg == (2.0, 3.0) and c.randomise.payload_changes == 0  # Reach's default
+    assert make_config(c) == c
+    env = gym.make("hydroarm/Reach-v0", config=str(p)).unwrapped
+    assert env.supply_pressure == pytest.approx(120e5)
+    env.reset(seed=0)
+    assert 2.0 <= env.plant.arm.payload_kg <= 3.0
+    env.close()
+    with pytest.raises(ScenarioError, match="does not exist"):
+        make_config(str(tmp_path / "missing.toml"))
