@@ -27,8 +27,13 @@ def envs():
 
 @pytest.mark.parametrize("env_id", hydroarm.gym.ENV_IDS)
 def test_check_env_passes(envs, env_id):
+    import warnings
+
     # the render modes are checked by their own tests (human opens a MeshCat server)
-    check_env(envs[env_id].unwrapped, skip_render_check=True)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(envs[env_id].unwrapped, skip_render_check=True)
+    assert not [str(w.message) for w in caught]
 
 
 def _episode(env, seed, actions):
@@ -177,18 +182,24 @@ def test_truncation_on_time_and_termination_at_a_joint_limit():
     env.reset(seed=0)
     flags = [env.step(np.zeros(3))[2:4] for _ in range(20)]
     assert flags[-1] == (False, True) and all(f == (False, False) for f in flags[:-1])
-    # full valve on joint 1 drives it into its end stop at +120° (from 5.7°: ~ a second)
+    # full valve on joint 1 drives it into its end stop at +120° (from 109°: about 40 steps)
     env = gym.make("hydroarm/Track-v0", episode_s=3.0, randomise=False,
                    scenario_overrides={"initial.q": [1.9, 0.6, 0.8]}).unwrapped
     env.reset(seed=0)
-    for k in range(3000):  # noqa: B007  (k is checked after the loop)
+    for k in range(500):  # noqa: B007  (k is checked after the loop)
         _, r, term, trunc, info = env.step(np.array([1.0, 0.0, 0.0]))
         if term:
             break
     assert term and info["joint_limit"] and not info["diverged"] and not trunc
     assert env.x[0] > env.arm.upper_limits[0]
     assert info["reward_divergence"] == 1.0
-    assert k < 2999
+    assert k < 499
+    # a state past the simulator's velocity bound: diverged, the observation is zeros
+    env.reset(seed=0)
+    env.x[4] = 25.0  # [rad/s], bound 20
+    obs, r, term, trunc, info = env.step(np.zeros(3))
+    assert term and info["diverged"] and not info["joint_limit"] and not np.any(obs)
+    assert r == pytest.approx(-env.config.reward.divergence - info["reward_tracking"] * env.config.reward.tracking)
 
 
 def test_config_errors_name_the_field():
