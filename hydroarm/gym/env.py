@@ -82,7 +82,7 @@ class HydroarmEnv(gym.Env):
         self._wl = self._w.tolist()
         self._times = np.arange(self.n_steps + 1) * self.dt
         self._tl = self._times.tolist()
-        self._ref_fixed = None
+        self._ref_fixed = self._ref9 = None
         if self.task == "track":  # the same reference every episode: evaluated once
             self._ref_fixed = evaluate_reference(sc.reference, self._times, arm=self.arm, q_start=self._q0)
         # observation layout
@@ -212,7 +212,8 @@ class HydroarmEnv(gym.Env):
         self._a_prev[:] = 0.0
         self._a[:] = 0.0
         self._u[:] = 0.0
-        self._ref9 = np.ascontiguousarray(np.hstack(self._ref))
+        if self.task != "track" or self._ref9 is None:  # (Track's reference is the same every episode)
+            self._ref9 = np.ascontiguousarray(np.hstack(self._ref))
         if self.target is not None:
             self._obs[21:24] = self.target
         self.sensors.reset(self.x[0:3])
