@@ -99,3 +99,18 @@ def test_example_evaluates_afbsmc(tmp_path):
     bad = subprocess.run([sys.executable, str(script), "--episode-s", "-1"], capture_output=True, text=True,
                          timeout=300, cwd=tmp_path)
     assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1
+
+
+def test_policy_reads_normalised_pressures():
+    """With pressures in units of the supply pressure in the observation, the policy scales them
+    back: the run is the one with pressures in Pa (to rounding of the scaling)."""
+    runs = []
+    for normalise in (False, True):
+        env = gym.make("hydroarm/Track-v0", randomise=False, episode_s=0.1, obs_normalise=normalise)
+        obs, _ = env.reset(seed=0)
+        p = obs[env.unwrapped.obs_layout["p"]]
+        assert (p.max() < 2.0) == normalise  # [1] of 100 bar, or Pa
+        q, _, _ = _rollout(env, ControllerPolicy(env, "afbsmc"), seed=0, options={"sensor_seed": 3})
+        runs.append(q)
+        env.close()
+    np.testing.assert_allclose(runs[1], runs[0], rtol=0, atol=1e-9)
