@@ -29,8 +29,9 @@ def test_wheel_holds_every_package_and_data_file(tmp_path):
     names = set(zipfile.ZipFile(wheel).namelist())
     for required in ("hydroarm/__init__.py", "hydroarm/actuators/__init__.py", "hydroarm/control/__init__.py",
                      "hydroarm/viz/__init__.py", "hydroarm/urdf/hydroarm.urdf", "hydroarm/urdf/generate.py",
-                     "hydroarm/sim/__init__.py", "hydroarm/gym/__init__.py", "hydroarm/commands/run.py", "hydroarm/scenarios/paper-sim-sine.toml",
-                     "hydroarm/control/data/fls1_gain_k1.toml", "hydroarm/control/data/fls2_gain_km.toml"):
+                     "hydroarm/sim/__init__.py", "hydroarm/commands/run.py", "hydroarm/scenarios/paper-sim-sine.toml",
+                     "hydroarm/control/data/fls1_gain_k1.toml", "hydroarm/control/data/fls2_gain_km.toml",
+                     "hydroarm/gym/__init__.py"):
         assert required in names, required
     # the wheel imports on its own (dependencies from this environment), away from the source tree
     site = tmp_path / "site"
