@@ -56,7 +56,7 @@ def finish_step(x, k, a, a_prev, noisy, noise, std, meas, ref, e_scale, lo, hi, 
         if not math.isfinite(x[j]):
             status = 1
     for j in range(3, 6):
-        if abs(x[j]) > v_bound:
+        if abs(x[j]) > v_bound[j - 3]:
             status = 1
     for j in range(6, 12):
         if abs(x[j]) > p_bound:
@@ -123,13 +123,14 @@ def begin_batch(actions, A, U, v_limit, active, K, next_tick):
 
 
 @njit(cache=True)
-def finish_batch(X, K, A, A_prev, noisy, NOISE, STD, MEAS, REF, e_scale, lo, hi, p_scale, v_bound, p_bound,
+def finish_batch(X, K, A, A_prev, noisy, NOISE, STD, MEAS, REF, e_scale, lo, hi, p_scale, V_BOUND, P_BOUND,
                  prev_at, OBS, TERMS, active, STATUS):
-    """:func:`finish_step` for every active row (row i of each batch array is env i's)."""
+    """:func:`finish_step` for every active row (row i of each batch array is env i's; V_BOUND (n, 3)
+    and P_BOUND (n,) are each env's divergence bounds)."""
     for i in range(X.shape[0]):
         if active[i]:
             STATUS[i] = finish_step(X[i], K[i], A[i], A_prev[i], noisy, NOISE[i], STD[i], MEAS[i], REF[i], e_scale,
-                                    lo, hi, p_scale, v_bound, p_bound, prev_at, OBS[i], TERMS[i])
+                                    lo, hi, p_scale, V_BOUND[i], P_BOUND[i], prev_at, OBS[i], TERMS[i])
 
 
 @njit(cache=True)

@@ -32,12 +32,17 @@ from hydroarm.sim.plant import Plant
 from hydroarm.sim.reference import evaluate_reference
 from hydroarm.sim.scenario import load_scenario
 from hydroarm.sim.sensors import SensorModel
-from hydroarm.sim.simulate import PRESSURE_BOUND, VELOCITY_BOUND, build_plant
+from hydroarm.sim.simulate import build_plant, divergence_bounds
 
 __all__ = ["HydroarmEnv", "ReachEnv", "TrackEnv"]
 
 _ZERO3 = np.zeros(3)
 _NEVER = 1 << 62
+#: Observation-space bounds on velocity [rad/s] and pressure [Pa]: above every machine's
+#: divergence bounds (hydroarm.sim.simulate.divergence_bounds: a few times the fastest unloaded
+#: joint speed, ten times the relief pressure), so an observation inside a running episode lies in the space.
+OBS_VELOCITY_BOUND = 1.0e4
+OBS_PRESSURE_BOUND = 1.0e10
 _TERMS = ("tracking", "valve_travel", "effort", "saturation", "divergence")
 
 
@@ -100,7 +105,7 @@ class HydroarmEnv(gym.Env):
         self._p_scale = 1.0 / self.supply_pressure if c.obs_normalise else 1.0
         # bounds: what the divergence check lets through (twice, for the noise), and loose ones
         # for the reference (its own, the task's) and the target
-        bound = {"q": 4 * math.pi, "qd": 2 * VELOCITY_BOUND, "p": 2 * PRESSURE_BOUND * self._p_scale,
+        bound = {"q": 4 * math.pi, "qd": OBS_VELOCITY_BOUND, "p": OBS_PRESSURE_BOUND * self._p_scale,
                  "q_d": 4 * math.pi, "qd_d": 1e6, "qdd_d": 1e6, "target": 10.0, "previous_action": 1.0}
         high = np.concatenate([np.full(sl.stop - sl.start, bound[name]) for name, sl in self.obs_layout.items()])
         high = high.astype(self._dtype)
@@ -178,6 +183,7 @@ class HydroarmEnv(gym.Env):
         self.arm.set_payload(self._pay_masses[0])
         self._payload = float(self._pay_masses[0])
         self.plant = Plant(self.arm, acts, joint_friction=self._fric0 + fric)
+        self._v_bound, self._p_bound = divergence_bounds(self.plant)  # the simulator's, for this machine
         # sample index of each change (times on the control grid; a change between samples acts
         # from the next sample on, as in the simulator)
         self._pay_ticks = [int(math.ceil(t / self.dt - 1e-9)) for t in self._pay_times]
@@ -285,7 +291,7 @@ class HydroarmEnv(gym.Env):
             self._meas[0:3], self._meas[3:6], self._meas[6:12] = q_m, v_m, p_m
         return finish_step(x, self._k, self._a, self._a_prev, self._fast_sensors, self._noise, self._std,
                            self._meas, self._ref9, self._e_scale, self._lo, self._hi, self._p_scale,
-                           VELOCITY_BOUND, PRESSURE_BOUND, self._prev_at, self._obs, self._terms)
+                           self._v_bound, self._p_bound, self._prev_at, self._obs, self._terms)
 
     @property
     def t(self) -> float:

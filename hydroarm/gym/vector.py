@@ -18,7 +18,6 @@ from gymnasium.vector.utils import batch_space
 
 from hydroarm.gym._batch import begin_batch, finish_batch, outcome_batch, rk4_batch, rk4_batch_parallel
 from hydroarm.gym.env import _TERMS, HydroarmEnv
-from hydroarm.sim.simulate import PRESSURE_BOUND, VELOCITY_BOUND
 
 __all__ = ["BatchVectorEnv", "ReachVectorEnv", "TrackVectorEnv"]
 
@@ -72,7 +71,9 @@ class BatchVectorEnv(VectorEnv):
         self._times = e0._times
         self._vlim = e0.voltage_limit
         self._reach = e0.task == "reach"
-        self._finish_args = (e0._e_scale, e0._lo, e0._hi, e0._p_scale, VELOCITY_BOUND, PRESSURE_BOUND, e0._prev_at)
+        self.V_BOUND = np.zeros((n, 3))  # each env's divergence bounds, set when it resets (_pack)
+        self.P_BOUND = np.zeros(n)
+        self._finish_args = (e0._e_scale, e0._lo, e0._hi, e0._p_scale, self.V_BOUND, self.P_BOUND, e0._prev_at)
         self.U = np.zeros((n, 3))
         self._prm = self._fric = self._body = None
         self._spool = False
@@ -93,6 +94,7 @@ class BatchVectorEnv(VectorEnv):
             self._body = np.zeros((n, p.body.size))
             self._spool = bool(p.spool)
         self._prm[i] = p.prm
+        self.V_BOUND[i], self.P_BOUND[i] = self.envs[i]._v_bound, self.envs[i]._p_bound
         self._fric[i] = p.fric
         self._body[i] = p.body
         env = self.envs[i]
