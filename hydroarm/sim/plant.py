@@ -1,10 +1,14 @@
-"""The simulated plant: Pinocchio arm + three hydraulic actuators + supply, integrated by RK4.
+"""The simulated plant: Pinocchio arm + three hydraulic actuators + supply, integrated by RK4
+or by an error-controlled embedded Runge–Kutta pair.
 
 State ``x = [q (3) rad, q̇ (3) rad/s, p (6) Pa, x_spool (0 or 6) V, V/s]``. The plant has its own
 arm (with the runtime payload and any mass error) and its own actuator parameters, separate from
-the controller's nominal ones. :meth:`Plant.step` advances one control period of ``substeps``
-classic RK4 steps of ``dt`` with the valve command held (zero-order hold); :meth:`Plant.derivative`
-is the same right-hand side in plain numpy for :func:`integrate_reference` (scipy ``solve_ivp``).
+the controller's nominal ones. :meth:`Plant.step` advances one control period with the valve
+command held (zero-order hold): ``substeps`` classic RK4 steps of ``dt`` (the default,
+``integrator="rk4"``), or, after :meth:`Plant.set_integrator`, one error-controlled pass over
+the period (:mod:`hydroarm.sim._dopri`). :meth:`Plant.derivative` is the same right-hand side in
+plain numpy for :func:`integrate_reference` (scipy ``solve_ivp``); :func:`replay_reference`
+integrates it along a logged command sequence.
 """
 
 from __future__ import annotations
@@ -12,9 +16,19 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from hydroarm.sim import _rigid, _rk4
+from hydroarm.sim import _dopri, _rigid, _rk4
 
-__all__ = ["Plant", "integrate_reference", "rk4_rigid"]
+__all__ = ["DEFAULT_STUDY_INTEGRATOR", "INTEGRATORS", "Plant", "integrate_reference", "replay_reference",
+           "rk4_rigid"]
+
+#: Plant integrators: classic RK4 at a fixed step, or an embedded pair of :mod:`hydroarm.sim._dopri`.
+INTEGRATORS = ("rk4", "dopri5", "bs3")
+#: The integrator a study (many runs) uses unless it says otherwise (docs/integration.md).
+DEFAULT_STUDY_INTEGRATOR = "dopri5"
+#: Default tolerances of the error-controlled integrators (docs/integration.md): relative, and
+#: absolute per state kind [rad, rad/s, Pa, V]; the spool velocities get atol_spool · ω_v.
+DEFAULT_RTOL = 1e-6
+DEFAULT_ATOL = {"angle": 1e-8, "velocity": 1e-6, "pressure": 10.0, "spool": 1e-6}
 
 
 #: End stops at the joint limits (docs/parameters.md): stiffness [N·m/rad] and damping [N·m·s/rad].
@@ -51,6 +65,78 @@ class Plant:
         self._tau = np.zeros(3)
         self._a1 = np.array([a.area_1 for a in actuators.actuators])
         self._a2 = np.array([a.area_2 for a in actuators.actuators])
+        self._limits = np.concatenate([arm.lower_limits, arm.upper_limits]).astype(np.float64)
+        self._stops = stops
+        self.set_integrator("rk4")
+
+    def set_integrator(self, method: str = "rk4", rtol: float = DEFAULT_RTOL, atol=None, max_step: float = 1e-3,
+                       stop_events: bool = True, controller: str = "pi") -> None:
+        """Choose how :meth:`step` integrates: ``"rk4"`` (fixed steps of the ``dt`` passed to
+        step) or an error-controlled pair (``"dopri5"``, ``"bs3"``) with relative tolerance
+        ``rtol``, absolute tolerances ``atol`` per state kind (dict with keys angle [rad],
+        velocity [rad/s], pressure [Pa], spool [V]; missing keys take :data:`DEFAULT_ATOL`),
+        steps ≤ ``max_step`` [s], stop-crossing events on or off, and the ``"pi"`` or
+        ``"elementary"`` step-size controller. Resets the integration statistics."""
+        if method not in INTEGRATORS:
+            raise ValueError(f"integrator must be one of {', '.join(INTEGRATORS)}, got {method!r}")
+        if method != "rk4" and self.body is None:
+            raise ValueError(f"integrator {method!r} needs the compiled dynamics (dynamics='compiled')")
+        if controller not in ("pi", "elementary"):
+            raise ValueError(f"controller must be 'pi' or 'elementary', got {controller!r}")
+        if not (0.0 < rtol < 1.0) or not (max_step > 0.0):
+            raise ValueError(f"need 0 < rtol < 1 and max_step > 0 [s], got rtol = {rtol!r}, max_step = {max_step!r}")
+        tol = dict(DEFAULT_ATOL)
+        unknown = set(atol or {}) - set(tol)
+        if unknown:
+            raise ValueError(f"atol: unknown state kind {sorted(unknown)[0]!r}; valid: {', '.join(tol)}")
+        tol.update(atol or {})
+        if min(tol.values()) <= 0.0:
+            raise ValueError(f"atol must be > 0 for every state kind, got {tol}")
+        self.integrator = method
+        self.rtol, self.atol, self.max_step = float(rtol), tol, float(max_step)
+        self.stop_events, self.step_controller = bool(stop_events), controller
+        a = np.empty(self.n)
+        a[0:3], a[3:6], a[6:12] = tol["angle"], tol["velocity"], tol["pressure"]
+        if self.spool:
+            a[12:15] = tol["spool"]
+            a[15:18] = tol["spool"] * np.array([v.spool_natural_frequency for v in self.actuators.valves])
+        self._atol = a
+        if method != "rk4":
+            _, self._A, _, self._E, self._order = _dopri.TABLEAUX[method]
+        self._beta = 0.04 if controller == "pi" else 0.0
+        self.trace = None
+        self.reset_stats()
+
+    def reset_stats(self) -> None:
+        """Zero the integration statistics (:meth:`integration_stats`)."""
+        self._stats = np.zeros(_dopri.N_STATS)
+        self._stats[_dopri.S_HMIN] = np.inf
+        self._rk4_steps = 0
+        self._rk4_dt_min = np.inf
+        self._holds = 0
+
+    def record_steps(self, rows_per_hold: int = 64) -> None:
+        """Keep every step of the error-controlled integrator in :attr:`trace`: a list of
+        (hold index, end time in the hold [s], step [s], kind 0/1/2 = accepted / rejected by the
+        error test / rejected at a stop crossing) arrays, one per hold."""
+        self.trace = []
+        self._trace_buf = np.zeros((rows_per_hold, 3))
+
+    def integration_stats(self) -> dict:
+        """What the integrator did since the last reset: steps, rejections, right-hand-side
+        evaluations, smallest step. A fixed RK4 reports no tolerance and no rejections."""
+        if self.integrator == "rk4":
+            return {"integrator": "rk4", "steps": self._rk4_steps, "rhs_evals": 4 * self._rk4_steps,
+                    "smallest_step_s": float(self._rk4_dt_min) if self._rk4_steps else None,
+                    "holds": self._holds}
+        s = self._stats
+        return {"integrator": self.integrator, "rtol": self.rtol, "atol": dict(self.atol),
+                "max_step_s": self.max_step, "controller": self.step_controller, "stop_events": self.stop_events,
+                "steps": int(s[_dopri.S_ACCEPTED]), "rejected_steps": int(s[_dopri.S_REJECTED]),
+                "stop_crossing_retries": int(s[_dopri.S_EVENT]), "rhs_evals": int(s[_dopri.S_RHS]),
+                "smallest_step_s": float(s[_dopri.S_HMIN]) if s[_dopri.S_ACCEPTED] else None,
+                "largest_step_s": float(s[_dopri.S_HMAX]) if s[_dopri.S_ACCEPTED] else None,
+                "forced_steps": int(s[_dopri.S_FORCED]), "holds": self._holds}
 
     def set_payload(self, kg: float) -> None:
         """Change the payload at the end effector [kg] (the arm's model and the compiled copy)."""
@@ -112,16 +198,25 @@ class Plant:
         return dx
 
     def step(self, x, u, dt: float, substeps: int) -> None:
-        """Advance x in place by ``substeps`` RK4 steps of ``dt`` [s] with u [V] held.
+        """Advance x in place by one hold of ``substeps`` × ``dt`` [s] with u [V] held: RK4 steps
+        of ``dt``, or the error-controlled integrator over the whole hold (:meth:`set_integrator`).
 
         A payload changed on ``self.arm`` is picked up here (the compiled copy is re-packed).
         """
         u = np.ascontiguousarray(u, dtype=np.float64)
+        self._holds += 1
         if self.body is not None:
             if self.arm.payload_kg != self._body_payload:  # changed on the arm directly
                 self.set_payload(self.arm.payload_kg)
+            if self.integrator != "rk4":
+                self._hold(x, u, float(dt) * int(substeps))
+                return
             _rk4.rk4_steps(x, u, float(dt), int(substeps), self.prm, self.fric, self.spool, self.body)
+            self._rk4_steps += int(substeps)
+            self._rk4_dt_min = min(self._rk4_dt_min, float(dt))
             return
+        self._rk4_steps += int(substeps)
+        self._rk4_dt_min = min(self._rk4_dt_min, float(dt))
         model, data = self.arm.model, self.arm.data
         xs, acc, k, dh = self._xs, self._acc, self._k, self._dh
         qs, vs, tau = self._qs, self._vs, self._tau
@@ -133,6 +228,26 @@ class Plant:
             for s in range(4):
                 a = aba(model, data, qs, vs, tau)
                 advance(s, x, xs, a, dh, acc, k, dt, u, prm, fric, spool, qs, vs, tau)
+
+
+    def _hold(self, x, u, T: float) -> None:
+        from hydroarm.errors import SimulationDiverged
+
+        buf = self._trace_buf if self.trace is not None else _NO_TRACE
+        rows = _dopri.hold(x, u, T, self.prm, self.fric, self.spool, self.body, self._A, self._E, self._order,
+                           self._beta, self._atol, self.rtol, min(self.max_step, T), self._limits,
+                           self.stop_events and self._stops, self._stats, buf)
+        if rows < 0:
+            raise SimulationDiverged(f"{self.integrator}: more than {_dopri.MAX_STEPS_PER_HOLD} steps in one "
+                                     f"hold of {T:g} [s] (smallest step {self._stats[_dopri.S_HMIN]:.3g} [s])")
+        if self.trace is not None:
+            rec = np.empty((rows, 4))
+            rec[:, 0] = self._holds - 1
+            rec[:, 1:] = buf[:rows]
+            self.trace.append(rec)
+
+
+_NO_TRACE = np.zeros((0, 3))
 
 
 def integrate_reference(plant: Plant, x0, u_of_t, t_end: float, rtol: float = 1e-9, atol=None,
@@ -151,6 +266,23 @@ def integrate_reference(plant: Plant, x0, u_of_t, t_end: float, rtol: float = 1e
     if not sol.success:
         raise RuntimeError(f"reference integration failed: {sol.message}")
     return sol
+
+
+def replay_reference(plant: Plant, x0, u, T: float, payload=None, rtol: float = 1e-10, method: str = "LSODA",
+                     atol=None):
+    """States at the hold boundaries of the plant driven by the held commands ``u`` (n, 3) [V],
+    each held for ``T`` [s], integrated by :func:`integrate_reference` hold by hold (restarted
+    where the command jumps). ``payload`` (n,) [kg] sets the plant's payload for each hold.
+    Returns (n + 1, plant.n): x0, then the state after each hold."""
+    u = np.asarray(u, float)
+    out = np.empty((len(u) + 1, plant.n))
+    out[0] = x = np.asarray(x0, float)
+    for k, uk in enumerate(u):
+        if payload is not None and plant.arm.payload_kg != payload[k]:
+            plant.set_payload(float(payload[k]))
+        sol = integrate_reference(plant, x, lambda t, uk=uk: uk, T, rtol=rtol, atol=atol, method=method)
+        out[k + 1] = x = sol.y[:, -1]
+    return out
 
 
 def rk4_rigid(arm, q, v, tau_of, dt: float, steps: int):

@@ -22,11 +22,12 @@ try:
 except ModuleNotFoundError:  # Python 3.10
     import tomli as tomllib
 
-__all__ = ["ArmSection", "ControllerSection", "InitialState", "PayloadSchedule", "PlantSection", "ReferenceSection",
-           "Scenario", "SensorSection", "builtin_scenarios", "load_scenario"]
+__all__ = ["ArmSection", "ControllerSection", "InitialState", "IntegratorSection", "PayloadSchedule", "PlantSection",
+           "ReferenceSection", "Scenario", "SensorSection", "builtin_scenarios", "load_scenario"]
 
 SCENARIO_DIR = Path(__file__).resolve().parents[1] / "scenarios"
 REFERENCE_TYPES = ("joint-sine", "joint-step", "joint-sawtooth", "task-ellipse", "task-printed")
+INTEGRATOR_METHODS = ("rk4", "dopri5", "bs3")  # hydroarm.sim.plant.INTEGRATORS
 
 
 @dataclass(frozen=True)
@@ -47,6 +48,30 @@ class PlantSection:
     valve_dynamics: bool = field(False, doc="second-order spool dynamics instead of x_v ∝ u")
     joint_friction: tuple[float, ...] = field((0.0, 0.0, 0.0), length=3, ge=0.0, unit="N·m·s/rad",
                                               doc="extra viscous joint friction of the plant")
+
+
+@dataclass(frozen=True)
+class IntegratorSection:
+    """How the plant is integrated over each control period (docs/integration.md). The
+    tolerances apply to the error-controlled methods only; rk4 steps dt_plant."""
+
+    method: str = field("rk4", choices=INTEGRATOR_METHODS,
+                        doc="rk4: classic RK4 at dt_plant (the paper); dopri5 / bs3: error-controlled, per hold")
+    rtol: float = field(1e-7, gt=0.0, lt=1.0, doc="relative tolerance")
+    atol_angle_rad: float = field(1e-9, gt=0.0, unit="rad", doc="absolute tolerance on joint angles")
+    atol_velocity_rad_s: float = field(1e-7, gt=0.0, unit="rad/s", doc="absolute tolerance on joint velocities")
+    atol_pressure_Pa: float = field(0.1, gt=0.0, unit="Pa", doc="absolute tolerance on chamber pressures")
+    atol_spool_V: float = field(1e-7, gt=0.0, unit="V", doc="absolute tolerance on spool positions (× ω_v on "
+                                                          "their rates)")
+    max_step: float = field(1e-3, gt=0.0, unit="s", doc="largest step (a step never crosses a control sample)")
+    stop_events: bool = field(True, doc="retry steps that cross an end stop to end at the contact")
+    step_controller: str = field("pi", choices=("pi", "elementary"), doc="step-size controller")
+
+    @property
+    def atol(self) -> dict:
+        """Absolute tolerances per state kind, as :meth:`hydroarm.sim.plant.Plant.set_integrator` takes them."""
+        return {"angle": self.atol_angle_rad, "velocity": self.atol_velocity_rad_s,
+                "pressure": self.atol_pressure_Pa, "spool": self.atol_spool_V}
 
 
 @dataclass(frozen=True)
@@ -151,6 +176,7 @@ class Scenario:
     reference: ReferenceSection = field(default_factory=ReferenceSection)
     controller: ControllerSection = field(default_factory=ControllerSection)
     sensors: SensorSection = field(default_factory=SensorSection)
+    integrator: IntegratorSection = field(default_factory=IntegratorSection)
 
     def __post_init__(self) -> None:
         ratio = self.dt_control / self.dt_plant

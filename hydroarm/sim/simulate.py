@@ -82,7 +82,11 @@ def build_plant(scenario) -> Plant:
         changes["cracking_pressure"] = 1.1 * pl.supply_bar * 1e5
     if changes:
         acts = acts.replace(**changes)
-    return Plant(arm, acts, joint_friction=pl.joint_friction)
+    plant = Plant(arm, acts, joint_friction=pl.joint_friction)
+    ig = scenario.integrator
+    plant.set_integrator(ig.method, rtol=ig.rtol, atol=ig.atol, max_step=ig.max_step, stop_events=ig.stop_events,
+                         controller=ig.step_controller)
+    return plant
 
 
 def build_controller(scenario, name: str | None = None):
@@ -169,7 +173,7 @@ def simulate(scenario, progress: bool = True, viz=False, controller=None, contro
     series = {key: val[:k_end] for key, val in log.items()}
     _kinematics(series, arm)
     meta = {"controller": getattr(ctrl, "name", type(ctrl).__name__), "wall_time_s": wall,
-            "hydroarm_version": __version__, "scenario": sc.name}
+            "hydroarm_version": __version__, "scenario": sc.name, "integration": plant.integration_stats()}
     result = Result(series, sc.to_toml(), status, message, meta)
     if status != "completed":
         err = SimulationDiverged(message)

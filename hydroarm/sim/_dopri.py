@@ -1,0 +1,272 @@
+"""Compiled error-controlled plant integration: embedded Runge–Kutta pairs over one command hold.
+
+:func:`hold` advances the plant state over one control period ``T`` with the valve command held,
+restarting the method at the period's start (the command, hence the right-hand side, jumps
+there) and ending exactly at ``T``. The right-hand side is the RK4 path's
+:func:`hydroarm.sim._rk4.derivative` (actuator kernel + compiled rigid body), so both integrators
+integrate the same equations.
+
+Methods (tableaux as :data:`TABLEAUX`, both first-same-as-last, the step propagated with the
+higher-order solution):
+
+- ``"dopri5"``: Dormand & Prince (1980) 5(4), 7 stages, 6 new evaluations per step;
+- ``"bs3"``: Bogacki & Shampine (1989) 3(2), 4 stages, 3 new evaluations per step.
+
+Error norm and step control follow Hairer, Nørsett & Wanner, *Solving ODEs I*, Sec. II.4:
+err = RMS_j (e_j / (atol_j + rtol·max(|x_j|, |x_new_j|))), a step is accepted when err ≤ 1, and
+the next step is h·clip(0.9·err^(−α)·err_prev^(β), 0.2, 10) (the PI controller of Gustafsson,
+Hairer's DOPRI5 code: β = 0.04, α = 1/k − 0.75 β, k = order of the error estimate + 1; β = 0 is
+the elementary controller); after a rejection the step may not grow.
+
+End stops: the stop torque is not smooth where a joint meets its stop (the contact spring and
+damper switch on). With ``events`` on, a step whose end state has a joint on the other side of a
+stop than its start is rejected and retried to end just past the crossing (secant estimate of the
+crossing time from the gap at both ends); the crossing is accepted inside a step once it lies
+within ``EVENT_RESOLUTION`` [s] of the step's start or end. The error control then starts afresh
+from the contact. Cavitation and relief onsets are C¹ in the actuator kernel and left to the
+error control.
+
+``stats`` (float64, :data:`N_STATS`) accumulates across calls: indices ``S_*`` below.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from hydroarm.sim._rk4 import derivative
+
+__all__ = ["EVENT_RESOLUTION", "N_STATS", "TABLEAUX", "hold", "one_step"]
+
+# --- stats layout -----------------------------------------------------------------------------
+S_ACCEPTED = 0  # accepted steps
+S_REJECTED = 1  # steps rejected by the error test
+S_EVENT = 2  # steps rejected because they crossed an end stop
+S_RHS = 3  # right-hand-side evaluations
+S_HMIN = 4  # smallest accepted step [s] (inf before any)
+S_HMAX = 5  # largest accepted step [s]
+S_HNEXT = 6  # the step proposed for the next hold [s] (0: none yet)
+S_HOLDS = 7  # holds integrated
+S_FORCED = 8  # steps accepted at the smallest allowed step despite err > 1
+N_STATS = 9
+
+#: Time resolution of a stop crossing inside a step [s].
+EVENT_RESOLUTION = 1e-8
+#: Smallest step the controller may take [s]; a step that fails there is accepted and counted.
+H_FLOOR = 1e-10
+#: Steps allowed in one hold before the kernel gives up (returns -1).
+MAX_STEPS_PER_HOLD = 200_000
+
+
+def _tableau(c, a, b, e, error_order):
+    s = len(b)
+    A = np.zeros((s + 1, s + 1))
+    for i, row in enumerate(a):
+        A[i, : len(row)] = row
+    A[s, :s] = b  # first same as last: the last stage is f(x_new)
+    return (np.array(c + [1.0], float), A, np.array(b + [0.0], float), np.array(e, float), float(error_order))
+
+
+#: (c, A, b, e, order of the error estimate): c and A include the FSAL stage, e gives the error
+#: estimate h Σ e_i k_i over all s + 1 stages.
+TABLEAUX = {
+    "dopri5": _tableau(
+        [0.0, 1 / 5, 3 / 10, 4 / 5, 8 / 9, 1.0],
+        [[], [1 / 5], [3 / 40, 9 / 40], [44 / 45, -56 / 15, 32 / 9],
+         [19372 / 6561, -25360 / 2187, 64448 / 6561, -212 / 729],
+         [9017 / 3168, -355 / 33, 46732 / 5247, 49 / 176, -5103 / 18656]],
+        [35 / 384, 0.0, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84],
+        [-71 / 57600, 0.0, 71 / 16695, -71 / 1920, 17253 / 339200, -22 / 525, 1 / 40],
+        4),
+    "bs3": _tableau(
+        [0.0, 1 / 2, 3 / 4],
+        [[], [1 / 2], [0.0, 3 / 4]],
+        [2 / 9, 1 / 3, 4 / 9],
+        [5 / 72, -1 / 12, -1 / 9, 1 / 8],
+        2),
+}
+
+
+@njit(cache=True)
+def _step(x, u, h, A, E, K, xn, err, prm, fric, spool, body, qs, vs, tau, dh, qdd, ws):
+    """One embedded RK step from x (K[0] = f(x) given): xn ← x(t + h), K[s] ← f(xn),
+    err ← h Σ e_i k_i."""
+    ns = K.shape[0]
+    m = x.size
+    for s in range(1, ns):
+        for j in range(m):
+            acc = 0.0
+            for r in range(s):
+                acc += A[s, r] * K[r, j]
+            xn[j] = x[j] + h * acc
+        derivative(xn, u, prm, fric, spool, body, K[s], qs, vs, tau, dh, qdd, ws)
+    for j in range(m):
+        acc = 0.0
+        for r in range(ns):
+            acc += E[r] * K[r, j]
+        err[j] = h * acc
+
+
+@njit(cache=True)
+def _norm(x, xn, err, atol, rtol):
+    acc = 0.0
+    for j in range(x.size):
+        a = abs(x[j])
+        b = abs(xn[j])
+        sc = atol[j] + rtol * (a if a > b else b)
+        r = err[j] / sc
+        acc += r * r
+    return math.sqrt(acc / x.size)
+
+
+@njit(cache=True)
+def _crossing(x, xn, limits):
+    """Fraction θ ∈ (0, 1] of the step at which a joint first crosses a stop (secant on the gap),
+    or -1.0 if no gap changes sign. limits = [q_min (3), q_max (3)]."""
+    theta = -1.0
+    for i in range(3):
+        for side in range(2):
+            if side == 0:
+                g0 = x[i] - limits[i]
+                g1 = xn[i] - limits[i]
+            else:
+                g0 = limits[3 + i] - x[i]
+                g1 = limits[3 + i] - xn[i]
+            if (g0 < 0.0) != (g1 < 0.0):
+                th = g0 / (g0 - g1)
+                if theta < 0.0 or th < theta:
+                    theta = th
+    return theta
+
+
+@njit(cache=True)
+def hold(x, u, T, prm, fric, spool, body, A, E, error_order, beta, atol, rtol, h_max, limits, events,
+         stats, trace):
+    """x ← x(T) under the held command u [V]; returns the rows written to ``trace``, or -1 if
+    the hold needed more than MAX_STEPS_PER_HOLD steps (x is then the state reached).
+
+    ``trace`` (n, 3) receives (time into the hold at the step's end [s], step [s], kind: 0
+    accepted, 1 rejected by the error test, 2 rejected at a stop crossing) while it has rows.
+    """
+    m = x.size
+    ns = A.shape[0]
+    K = np.empty((ns, m))
+    xn = np.empty(m)
+    err = np.empty(m)
+    qs = np.empty(3)
+    vs = np.empty(3)
+    tau = np.empty(3)
+    qdd = np.empty(3)
+    dh = np.empty(m - 6)
+    ws = np.zeros(66)
+    alpha = 1.0 / (error_order + 1.0) - 0.75 * beta
+    derivative(x, u, prm, fric, spool, body, K[0], qs, vs, tau, dh, qdd, ws)
+    stats[S_RHS] += 1.0
+    stats[S_HOLDS] += 1.0
+    h = stats[S_HNEXT]
+    if h <= 0.0 or h > h_max:
+        h = h_max
+    t = 0.0
+    err_prev = 1e-4
+    rejected = False
+    h_resume = 0.0  # the step planned before a stop crossing cut it short
+    rows = 0
+    n_steps = 0
+    h_next = h
+    while T - t > 1e-12 * T:
+        n_steps += 1
+        if n_steps > MAX_STEPS_PER_HOLD:
+            return -1
+        h_plan = h
+        if t + h > T or T - (t + h) < 1e-9 * T:
+            h = T - t
+        _step(x, u, h, A, E, K, xn, err, prm, fric, spool, body, qs, vs, tau, dh, qdd, ws)
+        stats[S_RHS] += ns - 1
+        e = _norm(x, xn, err, atol, rtol)
+        kind = 0
+        if events:
+            th = _crossing(x, xn, limits)
+            if th >= 0.0 and th * h > EVENT_RESOLUTION and (1.0 - th) * h > EVENT_RESOLUTION:
+                kind = 2
+        if kind == 0 and not (e <= 1.0) and h > H_FLOOR:
+            kind = 1
+        if rows < trace.shape[0]:
+            trace[rows, 0] = t + h
+            trace[rows, 1] = h
+            trace[rows, 2] = kind
+            rows += 1
+        if kind == 2:  # end just past the crossing
+            stats[S_EVENT] += 1.0
+            if h_plan > h_resume:
+                h_resume = h_plan
+            h = th * h + 0.5 * EVENT_RESOLUTION
+            continue
+        if kind == 1:
+            stats[S_REJECTED] += 1.0
+            fac = 0.9 * e ** (-1.0 / (error_order + 1.0)) if math.isfinite(e) else 0.2
+            h *= max(0.2, min(1.0, fac))
+            if h < H_FLOOR:
+                h = H_FLOOR
+            rejected = True
+            continue
+        if not (e <= 1.0):
+            stats[S_FORCED] += 1.0
+        # accepted
+        t += h
+        for j in range(m):
+            x[j] = xn[j]
+            K[0, j] = K[ns - 1, j]
+        stats[S_ACCEPTED] += 1.0
+        if h < stats[S_HMIN]:
+            stats[S_HMIN] = h
+        if h > stats[S_HMAX]:
+            stats[S_HMAX] = h
+        ee = e if e > 1e-10 else 1e-10
+        fac = 0.9 * ee ** (-alpha) * err_prev ** beta
+        fac = max(0.2, min(1.0 if rejected else 10.0, fac))
+        err_prev = ee if ee > 1e-4 else 1e-4
+        rejected = False
+        h_new = h * fac
+        if h < h_plan and h_new < h_plan:  # a step shortened to meet T says little about the next
+            h_new = h_plan
+        if h_resume > 0.0:  # past a crossing: resume the step the error control had reached
+            if h_new < h_resume:
+                h_new = h_resume
+            h_resume = 0.0
+        if h_new > h_max:
+            h_new = h_max
+        h = h_new
+        h_next = h
+    stats[S_HNEXT] = h_next
+    return rows
+
+
+@njit(cache=True)
+def one_step(x, u, h, prm, fric, spool, body, A, E, xn, err):
+    """One step of the pair from x with step h: xn ← the propagated solution, err ← the
+    embedded error estimate (for checks of the tableau)."""
+    m = x.size
+    K = np.empty((A.shape[0], m))
+    qs = np.empty(3)
+    vs = np.empty(3)
+    tau = np.empty(3)
+    qdd = np.empty(3)
+    dh = np.empty(m - 6)
+    ws = np.zeros(66)
+    derivative(x, u, prm, fric, spool, body, K[0], qs, vs, tau, dh, qdd, ws)
+    _step(x, u, h, A, E, K, xn, err, prm, fric, spool, body, qs, vs, tau, dh, qdd, ws)
+
+
+@njit(cache=True)
+def fixed_steps(x, u, h, n, prm, fric, spool, body, A, E):
+    """x ← x after ``n`` steps of h with the pair's propagated solution, no error control (for
+    order-of-convergence checks)."""
+    m = x.size
+    xn = np.empty(m)
+    err = np.empty(m)
+    for _ in range(n):
+        one_step(x, u, h, prm, fric, spool, body, A, E, xn, err)
+        for j in range(m):
+            x[j] = xn[j]
