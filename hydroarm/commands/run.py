@@ -19,6 +19,9 @@ def add_parser(sub) -> None:
     pace.add_argument("--fast", dest="realtime", action="store_false", help="with --viz: run as fast as possible")
     p.add_argument("--csv", action="store_true", help="also write result.csv")
     p.add_argument("--mat", action="store_true", help="also write result.mat (MATLAB)")
+    p.add_argument("--check-accuracy", nargs="?", const="", default=None, metavar="T0:T1",
+                   help="after the run, replay its commands over [T0, T1] [s] (default: the first 0.5 s) against "
+                        "a tight reference (LSODA, rtol 1e-10) and print the largest error per state kind")
     p.set_defaults(func=run)
 
 
@@ -30,6 +33,11 @@ def run(args) -> int:
     if args.controller:
         ov["controller.name"] = args.controller
     sc = load_scenario(args.scenario, overrides=ov)
+    window = None
+    if args.check_accuracy is not None:
+        from hydroarm.sim.accuracy import parse_window
+
+        window = parse_window(args.check_accuracy, sc.duration)
     out = writable_dir(args.out or Path("out") / f"{sc.name}-{sc.controller.name}")
     try:
         res = simulate(sc, progress=not args.no_progress, viz=args.viz, realtime=args.realtime)
@@ -48,4 +56,24 @@ def run(args) -> int:
     rm = ", ".join(f"{x:.3f}" for x in m["rmse_deg"])
     print(f"{sc.name} [{res.meta['controller']}]: RMSE per joint {rm} [deg], wall time {res.meta['wall_time_s']:.2f} [s]")
     print(f"result written to {out}")
+    if window is not None:
+        _check_accuracy(sc, res, window, out)
     return 0
+
+
+def _check_accuracy(sc, res, window, out) -> None:
+    import json
+
+    from hydroarm.sim.accuracy import check_accuracy
+
+    acc = check_accuracy(sc, res, *window)
+    ig = acc["integration"]
+    how = ig["integrator"] + (f" at {sc.dt_plant:g} [s]" if ig["integrator"] == "rk4" else
+                              f", rtol {ig['rtol']:g}, {ig['steps']} steps, {ig['rejected_steps']} rejected")
+    t0, t1 = acc["window_s"]
+    print(f"accuracy over [{t0:g}, {t1:g}] [s] ({how}; reference {acc['reference']}, same held commands):")
+    for kind, err in acc["errors"].items():
+        print(f"  max |error| {kind:9s} {err:.3g} [{acc['units'][kind]}]")
+    if acc["replay_mismatch_rad"] > 0.0:
+        print(f"  note: the replay differs from the logged run by {acc['replay_mismatch_rad']:.3g} [rad]")
+    (out / "accuracy.json").write_text(json.dumps(acc, indent=2) + "\n")

@@ -10,10 +10,14 @@ Methods (tableaux as :data:`TABLEAUX`, both first-same-as-last, the step propaga
 higher-order solution):
 
 - ``"dopri5"``: Dormand & Prince (1980) 5(4), 7 stages, 6 new evaluations per step;
-- ``"bs3"``: Bogacki & Shampine (1989) 3(2), 4 stages, 3 new evaluations per step.
+- ``"bs3"``: Bogacki & Shampine (1989) 3(2), 4 stages, 3 new evaluations per step;
+- ``"dop853"``: Dormand & Prince's 8(5,3) (Hairer, Nørsett & Wanner, *Solving ODEs I*, Sec.
+  II.10), 13 stages, 12 new evaluations per step, the error of order 7 from its 5th- and
+  3rd-order estimates combined as in Hairer's DOP853 code (coefficients as in scipy's DOP853).
 
 Error norm and step control follow Hairer, Nørsett & Wanner, *Solving ODEs I*, Sec. II.4:
-err = RMS_j (e_j / (atol_j + rtol·max(|x_j|, |x_new_j|))), a step is accepted when err ≤ 1, and
+err = RMS_j (e_j / (atol_j + rtol·max(|x_j|, |x_new_j|))) (DOP853: ‖e5‖² / sqrt(‖e5‖² + 0.01
+‖e3‖²) in the same scaled norm), a step is accepted when err ≤ 1, and
 the next step is h·clip(0.9·err^(−α)·err_prev^(β), 0.2, 10) (the PI controller of Gustafsson,
 Hairer's DOPRI5 code: β = 0.04, α = 1/k − 0.75 β, k = order of the error estimate + 1; β = 0 is
 the elementary controller); after a rejection the step may not grow.
@@ -60,17 +64,37 @@ H_FLOOR = 1e-10
 MAX_STEPS_PER_HOLD = 200_000
 
 
-def _tableau(c, a, b, e, error_order):
+def _tableau(c, a, b, e, error_order, e_low=None):
     s = len(b)
     A = np.zeros((s + 1, s + 1))
     for i, row in enumerate(a):
         A[i, : len(row)] = row
     A[s, :s] = b  # first same as last: the last stage is f(x_new)
-    return (np.array(c + [1.0], float), A, np.array(b + [0.0], float), np.array(e, float), float(error_order))
+    E = np.array([e] if e_low is None else [e, e_low], float)
+    return (np.array(list(c) + [1.0], float), A, np.array(list(b) + [0.0], float), E, float(error_order))
 
 
-#: (c, A, b, e, order of the error estimate): c and A include the FSAL stage, e gives the error
-#: estimate h Σ e_i k_i over all s + 1 stages.
+_DOP853_C = [0.0, 0.05260015195876773, 0.0789002279381516, 0.1183503419072274, 0.2816496580927726, 0.3333333333333333, 0.25, 0.3076923076923077, 0.6512820512820513, 0.6, 0.8571428571428571, 1.0]
+_DOP853_A = [
+    [],
+    [0.05260015195876773],
+    [0.0197250569845379, 0.0591751709536137],
+    [0.02958758547680685, 0.0, 0.08876275643042054],
+    [0.2413651341592667, 0.0, -0.8845494793282861, 0.924834003261792],
+    [0.037037037037037035, 0.0, 0.0, 0.17082860872947386, 0.12546768756682242],
+    [0.037109375, 0.0, 0.0, 0.17025221101954405, 0.06021653898045596, -0.017578125],
+    [0.03709200011850479, 0.0, 0.0, 0.17038392571223998, 0.10726203044637328, -0.015319437748624402, 0.008273789163814023],
+    [0.6241109587160757, 0.0, 0.0, -3.3608926294469414, -0.868219346841726, 27.59209969944671, 20.154067550477894, -43.48988418106996],
+    [0.47766253643826434, 0.0, 0.0, -2.4881146199716677, -0.590290826836843, 21.230051448181193, 15.279233632882423, -33.28821096898486, -0.020331201708508627],
+    [-0.9371424300859873, 0.0, 0.0, 5.186372428844064, 1.0914373489967295, -8.149787010746927, -18.52006565999696, 22.739487099350505, 2.4936055526796523, -3.0467644718982196],
+    [2.273310147516538, 0.0, 0.0, -10.53449546673725, -2.0008720582248625, -17.9589318631188, 27.94888452941996, -2.8589982771350235, -8.87285693353063, 12.360567175794303, 0.6433927460157636],
+]
+_DOP853_B = [0.054293734116568765, 0.0, 0.0, 0.0, 0.0, 4.450312892752409, 1.8915178993145003, -5.801203960010585, 0.3111643669578199, -0.1521609496625161, 0.20136540080403034, 0.04471061572777259]
+_DOP853_E5 = [0.01312004499419488, 0.0, 0.0, 0.0, 0.0, -1.2251564463762044, -0.4957589496572502, 1.6643771824549864, -0.35032884874997366, 0.3341791187130175, 0.08192320648511571, -0.022355307863886294, 0.0]
+_DOP853_E3 = [-0.18980075407240762, 0.0, 0.0, 0.0, 0.0, 4.450312892752409, 1.8915178993145003, -5.801203960010585, -0.4226823213237919, -0.1521609496625161, 0.20136540080403034, 0.02265179219836082, 0.0]
+
+#: (c, A, b, E, order of the error estimate): c and A include the FSAL stage; the rows of E give
+#: the error estimates h Σ e_i k_i over all s + 1 stages (two rows: DOP853's 5th and 3rd order).
 TABLEAUX = {
     "dopri5": _tableau(
         [0.0, 1 / 5, 3 / 10, 4 / 5, 8 / 9, 1.0],
@@ -86,13 +110,14 @@ TABLEAUX = {
         [2 / 9, 1 / 3, 4 / 9],
         [5 / 72, -1 / 12, -1 / 9, 1 / 8],
         2),
+    "dop853": _tableau(_DOP853_C, _DOP853_A, _DOP853_B, _DOP853_E5, 7, _DOP853_E3),
 }
 
 
 @njit(cache=True)
 def _step(x, u, h, A, E, K, xn, err, prm, fric, spool, body, qs, vs, tau, dh, qdd, ws):
     """One embedded RK step from x (K[0] = f(x) given): xn ← x(t + h), K[s] ← f(xn),
-    err ← h Σ e_i k_i."""
+    err[r] ← h Σ E[r, i] k_i for each row r of E."""
     ns = K.shape[0]
     m = x.size
     for s in range(1, ns):
@@ -102,22 +127,31 @@ def _step(x, u, h, A, E, K, xn, err, prm, fric, spool, body, qs, vs, tau, dh, qd
                 acc += A[s, r] * K[r, j]
             xn[j] = x[j] + h * acc
         derivative(xn, u, prm, fric, spool, body, K[s], qs, vs, tau, dh, qdd, ws)
-    for j in range(m):
-        acc = 0.0
-        for r in range(ns):
-            acc += E[r] * K[r, j]
-        err[j] = h * acc
+    for q in range(E.shape[0]):
+        for j in range(m):
+            acc = 0.0
+            for r in range(ns):
+                acc += E[q, r] * K[r, j]
+            err[q, j] = h * acc
 
 
 @njit(cache=True)
 def _norm(x, xn, err, atol, rtol):
     acc = 0.0
+    acc3 = 0.0
     for j in range(x.size):
         a = abs(x[j])
         b = abs(xn[j])
         sc = atol[j] + rtol * (a if a > b else b)
-        r = err[j] / sc
+        r = err[0, j] / sc
         acc += r * r
+        if err.shape[0] > 1:
+            r3 = err[1, j] / sc
+            acc3 += r3 * r3
+    if err.shape[0] > 1:  # DOP853: the 5th-order estimate corrected by the 3rd-order one
+        if acc == 0.0:
+            return 0.0
+        return acc / math.sqrt((acc + 0.01 * acc3) * x.size)
     return math.sqrt(acc / x.size)
 
 
@@ -154,7 +188,7 @@ def hold(x, u, T, prm, fric, spool, body, A, E, error_order, beta, atol, rtol, h
     ns = A.shape[0]
     K = np.empty((ns, m))
     xn = np.empty(m)
-    err = np.empty(m)
+    err = np.empty((E.shape[0], m))
     qs = np.empty(3)
     vs = np.empty(3)
     tau = np.empty(3)
@@ -245,8 +279,8 @@ def hold(x, u, T, prm, fric, spool, body, A, E, error_order, beta, atol, rtol, h
 
 @njit(cache=True)
 def one_step(x, u, h, prm, fric, spool, body, A, E, xn, err):
-    """One step of the pair from x with step h: xn ← the propagated solution, err ← the
-    embedded error estimate (for checks of the tableau)."""
+    """One step of the pair from x with step h: xn ← the propagated solution, err (rows of E,
+    n) ← the embedded error estimates (for checks of the tableau)."""
     m = x.size
     K = np.empty((A.shape[0], m))
     qs = np.empty(3)
@@ -265,7 +299,7 @@ def fixed_steps(x, u, h, n, prm, fric, spool, body, A, E):
     order-of-convergence checks)."""
     m = x.size
     xn = np.empty(m)
-    err = np.empty(m)
+    err = np.empty((E.shape[0], m))
     for _ in range(n):
         one_step(x, u, h, prm, fric, spool, body, A, E, xn, err)
         for j in range(m):

@@ -74,3 +74,37 @@ def check_accuracy(scenario, result, t0: float = 0.0, t1: float = 0.5, rtol: flo
     units = {name: unit for name, sl, unit in KINDS if name in errors}
     return {"window_s": [k0 * dtc, k1 * dtc], "errors": errors, "units": units, "integration": stats,
             "replay_mismatch_rad": mismatch, "reference": f"{method} rtol {rtol:g}"}
+
+
+def stop_press_case(duration: float = 20.0, dt_control: float = 1e-3):
+    """An open-loop plant case that drives joint 3 into its lower end stop again and again.
+
+    5 kg payload; commands held for ``dt_control`` [s]: u1 = 0.6 sin(2πt/5), u2 = 0.4 sin(2πt/3)
+    and u3 = +1.5 V (toward the stop) for 2.5 s of every 4 s, −1.0 V otherwise [V]. From
+    q = (0.1, 0.6, 0.6) rad at rest, joint 3 meets its stop at about 0.3 s, presses into it
+    until 2.5 s, leaves, and comes back every 4 s. Returns (plant, x0, u (n, 3), t (n,)).
+    """
+    from hydroarm.actuators import ArmActuators
+    from hydroarm.arm import load_arm
+    from hydroarm.sim.plant import Plant
+
+    plant = Plant(load_arm(payload_kg=5.0), ArmActuators.paper())
+    x0 = plant.initial_state([0.1, 0.6, 0.6], [0.0, 0.0, 0.0])
+    n = int(round(duration / dt_control))
+    t = np.arange(n) * dt_control
+    u = np.c_[0.6 * np.sin(2 * np.pi * t / 5.0), 0.4 * np.sin(2 * np.pi * t / 3.0),
+              np.where((t % 4.0) < 2.5, 1.5, -1.0)]
+    return plant, x0, u, t
+
+
+def integrate_commands(plant, x0, u, T: float, dt_rk4: float = 1e-4) -> np.ndarray:
+    """States at the hold boundaries of ``plant`` under held commands u (n, 3), with the plant's
+    integrator (RK4 at ``dt_rk4``). Returns (n + 1, plant.n)."""
+    sub = int(round(T / dt_rk4))
+    x = np.array(x0, float)
+    out = np.empty((len(u) + 1, plant.n))
+    out[0] = x
+    for k, uk in enumerate(u):
+        plant.step(x, uk, T / sub, sub)
+        out[k + 1] = x
+    return out

@@ -22,13 +22,15 @@ __all__ = ["DEFAULT_STUDY_INTEGRATOR", "INTEGRATORS", "Plant", "integrate_refere
            "rk4_rigid"]
 
 #: Plant integrators: classic RK4 at a fixed step, or an embedded pair of :mod:`hydroarm.sim._dopri`.
-INTEGRATORS = ("rk4", "dopri5", "bs3")
-#: The integrator a study (many runs) uses unless it says otherwise (docs/integration.md).
-DEFAULT_STUDY_INTEGRATOR = "dopri5"
+INTEGRATORS = ("rk4", "dopri5", "bs3", "dop853")
+#: The integrator a study (many runs) uses unless it says otherwise: DOP853 at the default
+#: tolerances is as accurate as RK4 at 1e-4 s on the paper's cases in about a third of the
+#: right-hand-side evaluations; Dormand–Prince 5(4) needs about half (docs/integration.md).
+DEFAULT_STUDY_INTEGRATOR = "dop853"
 #: Default tolerances of the error-controlled integrators (docs/integration.md): relative, and
 #: absolute per state kind [rad, rad/s, Pa, V]; the spool velocities get atol_spool · ω_v.
-DEFAULT_RTOL = 1e-6
-DEFAULT_ATOL = {"angle": 1e-8, "velocity": 1e-6, "pressure": 10.0, "spool": 1e-6}
+DEFAULT_RTOL = 3e-8
+DEFAULT_ATOL = {"angle": 3e-10, "velocity": 3e-8, "pressure": 0.03, "spool": 3e-8}
 
 
 #: End stops at the joint limits (docs/parameters.md): stiffness [N·m/rad] and damping [N·m·s/rad].

@@ -16,6 +16,7 @@ from typing import Any
 
 from hydroarm.errors import ScenarioError
 from hydroarm.schema import apply_overrides, build, field, to_dict
+from hydroarm.sim.plant import DEFAULT_ATOL, DEFAULT_RTOL, INTEGRATORS
 
 try:
     import tomllib
@@ -27,7 +28,6 @@ __all__ = ["ArmSection", "ControllerSection", "InitialState", "IntegratorSection
 
 SCENARIO_DIR = Path(__file__).resolve().parents[1] / "scenarios"
 REFERENCE_TYPES = ("joint-sine", "joint-step", "joint-sawtooth", "task-ellipse", "task-printed")
-INTEGRATOR_METHODS = ("rk4", "dopri5", "bs3")  # hydroarm.sim.plant.INTEGRATORS
 
 
 @dataclass(frozen=True)
@@ -55,14 +55,16 @@ class IntegratorSection:
     """How the plant is integrated over each control period (docs/integration.md). The
     tolerances apply to the error-controlled methods only; rk4 steps dt_plant."""
 
-    method: str = field("rk4", choices=INTEGRATOR_METHODS,
-                        doc="rk4: classic RK4 at dt_plant (the paper); dopri5 / bs3: error-controlled, per hold")
-    rtol: float = field(1e-7, gt=0.0, lt=1.0, doc="relative tolerance")
-    atol_angle_rad: float = field(1e-9, gt=0.0, unit="rad", doc="absolute tolerance on joint angles")
-    atol_velocity_rad_s: float = field(1e-7, gt=0.0, unit="rad/s", doc="absolute tolerance on joint velocities")
-    atol_pressure_Pa: float = field(0.1, gt=0.0, unit="Pa", doc="absolute tolerance on chamber pressures")
-    atol_spool_V: float = field(1e-7, gt=0.0, unit="V", doc="absolute tolerance on spool positions (× ω_v on "
-                                                          "their rates)")
+    method: str = field("rk4", choices=INTEGRATORS,
+                        doc="rk4: classic RK4 at dt_plant (the paper); dopri5, bs3, dop853: error-controlled, per hold")
+    rtol: float = field(DEFAULT_RTOL, gt=0.0, lt=1.0, doc="relative tolerance")
+    atol_angle_rad: float = field(DEFAULT_ATOL["angle"], gt=0.0, unit="rad", doc="absolute tolerance, joint angles")
+    atol_velocity_rad_s: float = field(DEFAULT_ATOL["velocity"], gt=0.0, unit="rad/s",
+                                       doc="absolute tolerance, joint velocities")
+    atol_pressure_Pa: float = field(DEFAULT_ATOL["pressure"], gt=0.0, unit="Pa",
+                                    doc="absolute tolerance, chamber pressures")
+    atol_spool_V: float = field(DEFAULT_ATOL["spool"], gt=0.0, unit="V",
+                                doc="absolute tolerance, spool positions (× ω_v on their rates)")
     max_step: float = field(1e-3, gt=0.0, unit="s", doc="largest step (a step never crosses a control sample)")
     stop_events: bool = field(True, doc="retry steps that cross an end stop to end at the contact")
     step_controller: str = field("pi", choices=("pi", "elementary"), doc="step-size controller")
