@@ -24,10 +24,11 @@ the elementary controller); after a rejection the step may not grow.
 
 End stops: the stop torque is not smooth where a joint meets its stop (the contact spring and
 damper switch on). With ``events`` on, a step whose end state has a joint on the other side of a
-stop than its start is rejected and retried to end just past the crossing (secant estimate of the
-crossing time from the gap at both ends); the crossing is accepted inside a step once it lies
-within ``EVENT_RESOLUTION`` [s] of the step's start or end. The error control then starts afresh
-from the contact. Cavitation and relief onsets are C¹ in the actuator kernel and left to the
+stop than its start is rejected and retried to end just before the crossing (secant estimate of
+the crossing time from the gap at both ends, repeated until it holds); the crossing is accepted
+inside a step once it lies within ``EVENT_RESOLUTION`` [s] of the step's start or end, so every
+step but that sliver integrates a smooth right-hand side. The step after the contact resumes at
+the size the error control had reached before it. Cavitation and relief onsets are C¹ in the actuator kernel and left to the
 error control.
 
 ``stats`` (float64, :data:`N_STATS`) accumulates across calls: indices ``S_*`` below.
@@ -231,11 +232,11 @@ def hold(x, u, T, prm, fric, spool, body, A, E, error_order, beta, atol, rtol, h
             trace[rows, 1] = h
             trace[rows, 2] = kind
             rows += 1
-        if kind == 2:  # end just past the crossing
+        if kind == 2:  # end just before the crossing
             stats[S_EVENT] += 1.0
             if h_plan > h_resume:
                 h_resume = h_plan
-            h = th * h + 0.5 * EVENT_RESOLUTION
+            h = th * h - 0.5 * EVENT_RESOLUTION
             continue
         if kind == 1:
             stats[S_REJECTED] += 1.0
