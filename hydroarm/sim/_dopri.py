@@ -23,12 +23,15 @@ Hairer's DOPRI5 code: β = 0.04, α = 1/k − 0.75 β, k = order of the error es
 the elementary controller); after a rejection the step may not grow.
 
 End stops: the stop torque is not smooth where a joint meets its stop (the contact spring and
-damper switch on). With ``events`` on, a step whose end state has a joint on the other side of a
-stop than its start is rejected and retried to end just before the crossing (secant estimate of
+damper switch on) nor, with ``turns``, where it turns round inside it (the damper acts only while
+pressing in: a kink at q̇ = 0). With ``events`` on, a step whose end state has a joint on the other side of a
+stop than its start (or, with ``turns``, a joint inside a stop whose q̇ changes sign) is
+rejected and retried to end just before the crossing (secant estimate of
 the crossing time from the gap at both ends, repeated until it holds); the crossing is accepted
-inside a step once it lies within ``EVENT_RESOLUTION`` [s] of the step's start or end, so every
-step but that sliver integrates a smooth right-hand side. The step after the contact resumes at
-the size the error control had reached before it. Cavitation and relief onsets are C¹ in the actuator kernel and left to the
+inside a step once it lies within ``EVENT_RESOLUTION`` [s] of the step's start or end. Once a
+step has ended that close before the crossing, the next step's first stage is evaluated just
+past it, so that step integrates the contact side only, and it resumes at the size the error
+control had reached before the crossing. Cavitation and relief onsets are C¹ in the actuator kernel and left to the
 error control.
 
 ``stats`` (float64, :data:`N_STATS`) accumulates across calls: indices ``S_*`` below.
@@ -57,8 +60,12 @@ S_HOLDS = 7  # holds integrated
 S_FORCED = 8  # steps accepted at the smallest allowed step despite err > 1
 N_STATS = 9
 
-#: Time resolution of a stop crossing inside a step [s].
-EVENT_RESOLUTION = 1e-8
+#: Time resolution of a stop crossing inside a step [s]: the stop's damper force jumps by
+#: c·q̇ ≈ 300 N·m at contact, so misplacing the contact by this much errs by ≈ 1e-9 rad/s.
+EVENT_RESOLUTION = 1e-11
+#: A step that would leave less than this fraction of itself before the hold's end is stretched
+#: to the end (the error test still applies).
+STRETCH = 0.1
 #: Smallest step the controller may take [s]; a step that fails there is accepted and counted.
 H_FLOOR = 1e-10
 #: Steps allowed in one hold before the kernel gives up (returns -1).
@@ -157,9 +164,10 @@ def _norm(x, xn, err, atol, rtol):
 
 
 @njit(cache=True)
-def _crossing(x, xn, limits):
-    """Fraction θ ∈ (0, 1] of the step at which a joint first crosses a stop (secant on the gap),
-    or -1.0 if no gap changes sign. limits = [q_min (3), q_max (3)]."""
+def _crossing(x, xn, limits, turns):
+    """Fraction θ ∈ (0, 1] of the step at which a joint first meets or leaves a stop, or turns
+    round inside it if ``turns`` (secant on the gap, or on q̇ while inside at both ends), or -1.0
+    if none. limits = [q_min (3), q_max (3)]."""
     theta = -1.0
     for i in range(3):
         for side in range(2):
@@ -169,15 +177,29 @@ def _crossing(x, xn, limits):
             else:
                 g0 = limits[3 + i] - x[i]
                 g1 = limits[3 + i] - xn[i]
+            th = -1.0
             if (g0 < 0.0) != (g1 < 0.0):
                 th = g0 / (g0 - g1)
-                if theta < 0.0 or th < theta:
-                    theta = th
+            elif turns and g0 < 0.0 and (x[3 + i] < 0.0) != (xn[3 + i] < 0.0):
+                # inside the stop the damper acts only while pressing in: a kink at q̇ = 0
+                th = x[3 + i] / (x[3 + i] - xn[3 + i])
+            if th >= 0.0 and (theta < 0.0 or th < theta):
+                theta = th
     return theta
 
 
 @njit(cache=True)
-def hold(x, u, T, prm, fric, spool, body, A, E, error_order, beta, atol, rtol, h_max, limits, events,
+def _crossing_within(x, dx, dt, limits):
+    """True if a joint crosses a stop within dt [s] at the velocity dx[0:3]."""
+    for i in range(3):
+        q1 = x[i] + dt * dx[i]
+        if ((x[i] < limits[i]) != (q1 < limits[i])) or ((x[i] > limits[3 + i]) != (q1 > limits[3 + i])):
+            return True
+    return False
+
+
+@njit(cache=True)
+def hold(x, u, T, prm, fric, spool, body, A, E, error_order, beta, atol, rtol, h_max, limits, events, turns,
          stats, trace):
     """x ← x(T) under the held command u [V]; returns the rows written to ``trace``, or -1 if
     the hold needed more than MAX_STEPS_PER_HOLD steps (x is then the state reached).
@@ -215,14 +237,14 @@ def hold(x, u, T, prm, fric, spool, body, A, E, error_order, beta, atol, rtol, h
         if n_steps > MAX_STEPS_PER_HOLD:
             return -1
         h_plan = h
-        if t + h > T or T - (t + h) < 1e-9 * T:
-            h = T - t
+        if t + h > T or (T - (t + h) < STRETCH * h and h_resume == 0.0):  # end on T (stretched by
+            h = T - t  # at most STRETCH, unless the step was cut to meet a stop crossing)
         _step(x, u, h, A, E, K, xn, err, prm, fric, spool, body, qs, vs, tau, dh, qdd, ws)
         stats[S_RHS] += ns - 1
         e = _norm(x, xn, err, atol, rtol)
         kind = 0
         if events:
-            th = _crossing(x, xn, limits)
+            th = _crossing(x, xn, limits, turns)
             if th >= 0.0 and th * h > EVENT_RESOLUTION and (1.0 - th) * h > EVENT_RESOLUTION:
                 kind = 2
         if kind == 0 and not (e <= 1.0) and h > H_FLOOR:
@@ -253,6 +275,13 @@ def hold(x, u, T, prm, fric, spool, body, A, E, error_order, beta, atol, rtol, h
         for j in range(m):
             x[j] = xn[j]
             K[0, j] = K[ns - 1, j]
+        if h_resume > 0.0 and _crossing_within(x, K[0], EVENT_RESOLUTION, limits):
+            # just before a stop crossing: the next step's first stage is taken just past it, so
+            # that the step integrates the contact side only (the contact moves by < resolution)
+            for j in range(m):
+                xn[j] = x[j] + EVENT_RESOLUTION * K[0, j]
+            derivative(xn, u, prm, fric, spool, body, K[0], qs, vs, tau, dh, qdd, ws)
+            stats[S_RHS] += 1.0
         stats[S_ACCEPTED] += 1.0
         if h < stats[S_HMIN]:
             stats[S_HMIN] = h

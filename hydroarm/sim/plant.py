@@ -37,6 +37,9 @@ DEFAULT_ATOL = {"angle": 3e-10, "velocity": 3e-8, "pressure": 0.03, "spool": 3e-
 #: ω = sqrt(k / J) ≈ 700 [rad/s] for joint 3 without payload, so RK4 at 1e-4 s is far from its bound.
 STOP_STIFFNESS = 1.0e5
 STOP_DAMPING = 300.0
+#: The stop law's damper acts only while pressing in, so its torque has a kink where q̇ turns
+#: round inside a stop: the error-controlled integrators locate those turns too (hydroarm.sim._dopri).
+STOP_DAMPER_KINK = True
 
 
 class Plant:
@@ -238,7 +241,8 @@ class Plant:
         buf = self._trace_buf if self.trace is not None else _NO_TRACE
         rows = _dopri.hold(x, u, T, self.prm, self.fric, self.spool, self.body, self._A, self._E, self._order,
                            self._beta, self._atol, self.rtol, min(self.max_step, T), self._limits,
-                           self.stop_events and self._stops, self._stats, buf)
+                           self.stop_events and self._stops, self.stop_events and self._stops and STOP_DAMPER_KINK,
+                           self._stats, buf)
         if rows < 0:
             raise SimulationDiverged(f"{self.integrator}: more than {_dopri.MAX_STEPS_PER_HOLD} steps in one "
                                      f"hold of {T:g} [s] (smallest step {self._stats[_dopri.S_HMIN]:.3g} [s])")
