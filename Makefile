@@ -5,7 +5,7 @@ STAMP  := $(VENV)/.installed
 ONLY   ?=
 OUT    ?= out
 
-.PHONY: setup test demo bench reproduce urdf clean
+.PHONY: setup test demo bench reproduce integration-docs urdf clean
 
 setup: $(STAMP)
 
@@ -26,6 +26,10 @@ bench: $(STAMP)
 
 reproduce: $(STAMP)
 	$(PY) tools/reproduce.py
+
+integration-docs: $(STAMP)
+	$(PY) tools/integration_study.py figure
+	$(PY) tools/integration_study.py table 20
 
 urdf: $(STAMP)
 	$(PY) -m hydroarm.urdf.generate

@@ -87,8 +87,9 @@ def table(seconds: float = 20.0) -> None:
     from hydroarm.sim.accuracy import check_accuracy, integrate_commands, state_errors, stop_press_case
     from hydroarm.sim.plant import replay_reference
 
-    methods = ("rk4", "dop853")
-    print("| case | integrator | max abs dq [rad] | max abs dq̇ [rad/s] | max abs dP [Pa] | RHS evals / s | steps rejected |")
+    methods = ("rk4", "dopri5", "dop853")
+    print("| case | integrator | max abs dq [rad] | max abs dq̇ [rad/s] | max abs dP [Pa] | RHS evals / s "
+          "| steps rejected |")
     print("|---|---|---|---|---|---|---|")
     for case in CASES:
         for m in methods:
@@ -99,7 +100,7 @@ def table(seconds: float = 20.0) -> None:
             print(f"| {case} | {m} | {e['angle']:.1e} | {e['velocity']:.1e} | {e['pressure']:.1e} | "
                   f"{ig['rhs_evals'] / seconds:,.0f} | {ig.get('rejected_steps', '—')} |", flush=True)
     plant, x0, u, _ = stop_press_case(seconds)
-    ref = replay_reference(plant, x0, u, 1e-3)
+    ref = replay_reference(plant, x0, u, 1e-3, rhs="compiled")
     for m in methods:
         plant.set_integrator(m)
         e = state_errors(integrate_commands(plant, x0, u, 1e-3), ref, plant.n)

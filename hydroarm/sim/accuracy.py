@@ -5,7 +5,8 @@ replays the commands through the run's own plant integrator from t = 0 to the wi
 plant is deterministic given the commands, so this reproduces the run's states, spool included,
 and is checked against the logged q), then integrates the same commands over the window
 [t0, t1] with :func:`hydroarm.sim.plant.replay_reference` (LSODA at rtol 1e-10, restarted at each
-hold) from the replayed state at t0, and returns the largest difference per state kind.
+hold, on the compiled right-hand side: the equations are the integrators', the method is not)
+from the replayed state at t0, and returns the largest difference per state kind.
 """
 
 from __future__ import annotations
@@ -69,7 +70,8 @@ def check_accuracy(scenario, result, t0: float = 0.0, t1: float = 0.5, rtol: flo
     mismatch = float(np.abs(states[:k1, 0:3] - q_log[:k1]).max()) if k1 else 0.0
     stats = plant.integration_stats()
     ref_plant = build_plant(scenario)
-    ref = replay_reference(ref_plant, states[k0], u[k0:k1], dtc, payload=payload[k0:k1], rtol=rtol, method=method)
+    ref = replay_reference(ref_plant, states[k0], u[k0:k1], dtc, payload=payload[k0:k1], rtol=rtol, method=method,
+                           rhs="compiled")
     errors = state_errors(states[k0:k1 + 1], ref, plant.n)
     units = {name: unit for name, sl, unit in KINDS if name in errors}
     return {"window_s": [k0 * dtc, k1 * dtc], "errors": errors, "units": units, "integration": stats,

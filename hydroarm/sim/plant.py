@@ -188,6 +188,18 @@ class Plant:
         """q̈ [rad/s²] at state x (ABA with the plant's current payload)."""
         return self.arm.forward_dynamics(x[0:3], x[3:6], self.torques(x))
 
+    def derivative_compiled(self, x, u) -> np.ndarray:
+        """ẋ as the integrators see it (:func:`hydroarm.sim._rk4.derivative`, one compiled call)."""
+        if self.body is None:
+            return self.derivative(x, u)
+        if self.arm.payload_kg != self._body_payload:
+            self.set_payload(self.arm.payload_kg)
+        x = np.ascontiguousarray(x, dtype=np.float64)
+        dx = np.empty(self.n)
+        _rk4.derivative(x, np.ascontiguousarray(u, dtype=np.float64), self.prm, self.fric, self.spool, self.body, dx,
+                        self._qs, self._vs, self._tau, self._dh, np.empty(3), np.zeros(66))
+        return dx
+
     def derivative(self, x, u) -> np.ndarray:
         """ẋ for a held valve command u [V] (plain numpy + kernel; for reference integration)."""
         x = np.asarray(x, float)
@@ -257,17 +269,19 @@ _NO_TRACE = np.zeros((0, 3))
 
 
 def integrate_reference(plant: Plant, x0, u_of_t, t_end: float, rtol: float = 1e-9, atol=None,
-                        method: str = "Radau", t_eval=None):
+                        method: str = "Radau", t_eval=None, rhs: str = "numpy"):
     """Adaptive reference solution (scipy ``solve_ivp``) of the plant for a command ``u_of_t(t)``.
 
-    For accuracy checks of the fixed-step RK4. ``atol`` defaults to 1e-12 on angles and
-    velocities and 1e-3 [Pa] on pressures.
+    For accuracy checks of the plant integrators. ``atol`` defaults to 1e-12 on angles and
+    velocities and 1e-3 [Pa] on pressures. ``rhs="numpy"``: :meth:`Plant.derivative` (pin.aba);
+    ``"compiled"``: :meth:`Plant.derivative_compiled`, the same equations about 10× faster.
     """
     from scipy.integrate import solve_ivp
 
     if atol is None:
         atol = np.concatenate([np.full(6, 1e-12), np.full(6, 1e-3), np.full(plant.n - 12, 1e-9)])
-    sol = solve_ivp(lambda t, x: plant.derivative(x, u_of_t(t)), (0.0, t_end), np.asarray(x0, float),
+    f = plant.derivative_compiled if rhs == "compiled" else plant.derivative
+    sol = solve_ivp(lambda t, x: f(x, u_of_t(t)), (0.0, t_end), np.asarray(x0, float),
                     method=method, rtol=rtol, atol=atol, t_eval=t_eval, dense_output=False)
     if not sol.success:
         raise RuntimeError(f"reference integration failed: {sol.message}")
@@ -275,7 +289,7 @@ def integrate_reference(plant: Plant, x0, u_of_t, t_end: float, rtol: float = 1e
 
 
 def replay_reference(plant: Plant, x0, u, T: float, payload=None, rtol: float = 1e-10, method: str = "LSODA",
-                     atol=None):
+                     atol=None, rhs: str = "numpy"):
     """States at the hold boundaries of the plant driven by the held commands ``u`` (n, 3) [V],
     each held for ``T`` [s], integrated by :func:`integrate_reference` hold by hold (restarted
     where the command jumps). ``payload`` (n,) [kg] sets the plant's payload for each hold.
@@ -286,7 +300,7 @@ def replay_reference(plant: Plant, x0, u, T: float, payload=None, rtol: float = 
     for k, uk in enumerate(u):
         if payload is not None and plant.arm.payload_kg != payload[k]:
             plant.set_payload(float(payload[k]))
-        sol = integrate_reference(plant, x, lambda t, uk=uk: uk, T, rtol=rtol, atol=atol, method=method)
+        sol = integrate_reference(plant, x, lambda t, uk=uk: uk, T, rtol=rtol, atol=atol, method=method, rhs=rhs)
         out[k + 1] = x = sol.y[:, -1]
     return out
 

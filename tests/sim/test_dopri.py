@@ -13,7 +13,7 @@ from scipy.integrate._ivp import rk
 from hydroarm.arm import load_arm
 from hydroarm.sim import _dopri, load_scenario, simulate
 from hydroarm.sim.accuracy import check_accuracy, integrate_commands, state_errors, stop_press_case
-from hydroarm.sim.plant import DEFAULT_STUDY_INTEGRATOR, Plant, integrate_reference, replay_reference
+from hydroarm.sim.plant import DEFAULT_STUDY_INTEGRATOR, Plant, replay_reference
 
 PAPER_CASES = ["paper-sim-sine", "paper-sim-sawtooth", "paper-sim-taskspace", "paper-exp-sine-5kg",
                "paper-exp-sine-noload", "paper-exp-step"]
@@ -35,9 +35,10 @@ def _scipy_step(cls, name, f, x, h):
 
 
 @pytest.mark.parametrize("name,cls", [("dopri5", rk.RK45), ("bs3", rk.RK23), ("dop853", rk.DOP853)])
-def test_one_step_equals_scipy(plant, name, cls, rng=np.random.default_rng(11)):
+def test_one_step_equals_scipy(plant, name, cls):
     """One step of each pair = scipy's explicit RK step of the same method on Plant.derivative
     (numpy + pin.aba), propagated solution and error estimate, at random states and steps."""
+    rng = np.random.default_rng(11)
     _, A, _, E, _ = _dopri.TABLEAUX[name]
     lo, hi = plant.arm.lower_limits, plant.arm.upper_limits
     for _ in range(6):
@@ -49,7 +50,7 @@ def test_one_step_equals_scipy(plant, name, cls, rng=np.random.default_rng(11)):
         h = rng.uniform(5e-5, 8e-4)
         xn, err = np.empty(plant.n), np.empty((E.shape[0], plant.n))
         _dopri.one_step(x, u, h, plant.prm, plant.fric, plant.spool, plant.body, A, E, xn, err)
-        y, e = _scipy_step(cls, name, lambda t, y: plant.derivative(y, u), x, h)
+        y, e = _scipy_step(cls, name, lambda t, y, u=u: plant.derivative(y, u), x, h)
         assert np.abs(xn - x).max() > 1e-3  # the step moved the state
         assert np.allclose(xn, y, rtol=1e-12, atol=1e-12 * np.abs(x).max())
         # the estimate is a difference of stages (~1e9 Pa/s): compared to the stages' round-off
@@ -94,17 +95,14 @@ def test_tableau_order_on_a_linear_ode(name, order, n0, order_e):
     assert 0.75 * 2 ** (order_e + 1) < r < 1.35 * 2 ** (order_e + 1), (ests, r)
 
 
-def _segments_reference(plant, x0, U, T):
-    return replay_reference(plant, x0, U, T)
-
-
-def test_error_follows_the_tolerance(plant, rng=np.random.default_rng(5)):
-    """Against the tight reference, each tenfold tightening makes DOP853 and DOP5 more accurate,
+def test_error_follows_the_tolerance(plant):
+    """Against the tight reference, each tenfold tightening makes DOP853 and DOPRI5 more accurate,
     and their steps end exactly at each hold (the replayed state at every hold boundary)."""
+    rng = np.random.default_rng(5)
     n = 120
     U = np.repeat(rng.uniform(-1, 1, (n // 10, 3)) * [1.0, 0.7, 1.2], 10, axis=0)
     x0 = plant.initial_state([0.1, 0.6, 1.2], [0.0, 0.0, 0.0])
-    ref = _segments_reference(plant, x0, U, 1e-3)
+    ref = replay_reference(plant, x0, U, 1e-3)
     for method in ("dopri5", "dop853"):
         errs = []
         for scale in (100.0, 1.0):
