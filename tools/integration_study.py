@@ -62,7 +62,7 @@ def figure(out=ROOT / "docs" / "integration" / "step_size.png") -> None:
         ok = kind == 0
         ax.semilogy(t[ok], h[ok], ".", ms=1.5, color="C0", label="accepted step")
         ax.semilogy(t[kind == 1], h[kind == 1], "x", ms=4, color="C3", label="rejected (error test)")
-        ax.semilogy(t[kind == 2], h[kind == 2], "^", ms=4, color="C2", label="retried at a stop crossing")
+        ax.semilogy(t[kind == 2], h[kind == 2], "^", ms=4, color="C2", label="retried at a stop contact or turn")
         ax.axhline(1e-4, color="k", lw=0.8, ls=":", label="RK4 step 1e-4 s")
         ax.set_ylabel("step [s]")
         ax.set_title(title, fontsize=10)
