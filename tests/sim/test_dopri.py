@@ -167,16 +167,22 @@ def test_default_error_control_is_at_least_as_accurate_as_rk4(case):
 
 
 def test_stop_press_case_more_accurate_than_rk4():
-    """Open loop, joint 3 driven into its lower stop (contact at ~0.3 s, pressing until 1 s)."""
+    """Open loop, joint 3 driven into its lower stop (contact at ~0.3 s, pressing until 1 s):
+    the study default beats RK4, and locating the contacts and turns in the stop makes it
+    markedly more accurate than letting the error test step across them."""
     plant, x0, u, _ = stop_press_case(1.0)
     ref = replay_reference(plant, x0, u, 1e-3)
     assert (ref[:, 2] < plant.arm.lower_limits[2]).mean() > 0.5  # mostly inside the stop
     out = {}
-    for method in ("rk4", DEFAULT_STUDY_INTEGRATOR):
-        plant.set_integrator(method)
-        out[method] = state_errors(integrate_commands(plant, x0, u, 1e-3), ref, plant.n)
+    for method, events in (("rk4", True), (DEFAULT_STUDY_INTEGRATOR, True), (DEFAULT_STUDY_INTEGRATOR, False)):
+        plant.set_integrator(method, stop_events=events)
+        out[method, events] = state_errors(integrate_commands(plant, x0, u, 1e-3), ref, plant.n)
+        if method != "rk4" and events:
+            assert plant.integration_stats()["stop_crossing_retries"] > 10
+    best = out[DEFAULT_STUDY_INTEGRATOR, True]
     for kind in ("angle", "velocity", "pressure"):
-        assert out[DEFAULT_STUDY_INTEGRATOR][kind] <= out["rk4"][kind], out
+        assert best[kind] <= out["rk4", True][kind], out
+        assert best[kind] <= 0.2 * out[DEFAULT_STUDY_INTEGRATOR, False][kind], out
 
 
 def test_meta_reports_integration_figures():
