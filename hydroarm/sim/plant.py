@@ -24,8 +24,9 @@ __all__ = ["DEFAULT_STUDY_INTEGRATOR", "INTEGRATORS", "Plant", "integrate_refere
 #: Plant integrators: classic RK4 at a fixed step, or an embedded pair of :mod:`hydroarm.sim._dopri`.
 INTEGRATORS = ("rk4", "dopri5", "bs3", "dop853")
 #: The integrator a study (many runs) uses unless it says otherwise: DOP853 at the default
-#: tolerances is as accurate as RK4 at 1e-4 s on the paper's cases in about a third of the
-#: right-hand-side evaluations; Dormand–Prince 5(4) needs about half (docs/integration.md).
+#: tolerances is at least as accurate as RK4 at 1e-4 s on the paper's cases with about a third of
+#: the right-hand-side evaluations; Dormand–Prince 5(4) at the same tolerances costs as much and
+#: is less accurate than RK4 on the smooth ones (docs/integration.md).
 DEFAULT_STUDY_INTEGRATOR = "dop853"
 #: Default tolerances of the error-controlled integrators (docs/integration.md): relative, and
 #: absolute per state kind [rad, rad/s, Pa, V]; the spool velocities get atol_spool · ω_v.
@@ -77,7 +78,7 @@ class Plant:
     def set_integrator(self, method: str = "rk4", rtol: float = DEFAULT_RTOL, atol=None, max_step: float = 1e-3,
                        stop_events: bool = True, controller: str = "pi") -> None:
         """Choose how :meth:`step` integrates: ``"rk4"`` (fixed steps of the ``dt`` passed to
-        step) or an error-controlled pair (``"dopri5"``, ``"bs3"``) with relative tolerance
+        step) or an error-controlled pair (``"dop853"``, ``"dopri5"``, ``"bs3"``) with relative tolerance
         ``rtol``, absolute tolerances ``atol`` per state kind (dict with keys angle [rad],
         velocity [rad/s], pressure [Pa], spool [V]; missing keys take :data:`DEFAULT_ATOL`),
         steps ≤ ``max_step`` [s], stop-crossing events on or off, and the ``"pi"`` or
@@ -123,7 +124,7 @@ class Plant:
     def record_steps(self, rows_per_hold: int = 64) -> None:
         """Keep every step of the error-controlled integrator in :attr:`trace`: a list of
         (hold index, end time in the hold [s], step [s], kind 0/1/2 = accepted / rejected by the
-        error test / rejected at a stop crossing) arrays, one per hold."""
+        error test / retried at a stop contact or turn) arrays, one per hold."""
         self.trace = []
         self._trace_buf = np.zeros((rows_per_hold, 3))
 
@@ -245,7 +246,6 @@ class Plant:
             for s in range(4):
                 a = aba(model, data, qs, vs, tau)
                 advance(s, x, xs, a, dh, acc, k, dt, u, prm, fric, spool, qs, vs, tau)
-
 
     def _hold(self, x, u, T: float) -> None:
         from hydroarm.errors import SimulationDiverged

@@ -66,7 +66,7 @@ class IntegratorSection:
     atol_spool_V: float = field(DEFAULT_ATOL["spool"], gt=0.0, unit="V",
                                 doc="absolute tolerance, spool positions (× ω_v on their rates)")
     max_step: float = field(1e-3, gt=0.0, unit="s", doc="largest step (a step never crosses a control sample)")
-    stop_events: bool = field(True, doc="retry steps that cross an end stop to end at the contact")
+    stop_events: bool = field(True, doc="locate end-stop contacts (and turns inside a stop) instead of stepping across")
     step_controller: str = field("pi", choices=("pi", "elementary"), doc="step-size controller")
 
     @property
