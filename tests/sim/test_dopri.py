@@ -97,7 +97,7 @@ def test_tableau_order_on_a_linear_ode(name, order, n0, order_e):
 
 def test_error_follows_the_tolerance(plant):
     """Against the tight reference, each tenfold tightening makes DOP853 and DOPRI5 more accurate,
-    and their steps end exactly at each hold (the replayed state at every hold boundary)."""
+    each compared at every hold boundary (one call of Plant.step per hold)."""
     rng = np.random.default_rng(5)
     n = 120
     U = np.repeat(rng.uniform(-1, 1, (n // 10, 3)) * [1.0, 0.7, 1.2], 10, axis=0)
