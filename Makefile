@@ -5,7 +5,7 @@ STAMP  := $(VENV)/.installed
 ONLY   ?=
 OUT    ?= out
 
-.PHONY: setup test test-wallclock demo bench reproduce studies urdf clean
+.PHONY: setup test test-wallclock demo bench reproduce studies integration-docs urdf clean
 
 setup: $(STAMP)
 
@@ -34,6 +34,10 @@ reproduce: $(STAMP)
 
 studies: $(STAMP)
 	$(PY) tools/studies.py --jobs $(or $(JOBS),2)
+
+integration-docs: $(STAMP)
+	$(PY) tools/integration_study.py figure
+	$(PY) tools/integration_study.py table 20
 
 urdf: $(STAMP)
 	$(PY) -m hydroarm.urdf.generate

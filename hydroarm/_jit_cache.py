@@ -32,6 +32,7 @@ KERNEL_FILES: tuple[str, ...] = (
     "hydroarm.control._fuzzy_kernel",
     "hydroarm.control.observer",
     "hydroarm.gym._batch",
+    "hydroarm.sim._dopri",
     "hydroarm.sim._rigid",
     "hydroarm.sim._rk4",
 )

@@ -1,10 +1,14 @@
-"""The simulated plant: Pinocchio arm + three hydraulic actuators + supply, integrated by RK4.
+"""The simulated plant: Pinocchio arm + three hydraulic actuators + supply, integrated by RK4
+or by an error-controlled embedded Runge–Kutta pair.
 
 State ``x = [q (3) rad, q̇ (3) rad/s, p (6) Pa, x_spool (0 or 6) V, V/s]``. The plant has its own
 arm (with the runtime payload and any mass error) and its own actuator parameters, separate from
-the controller's nominal ones. :meth:`Plant.step` advances one control period of ``substeps``
-classic RK4 steps of ``dt`` with the valve command held (zero-order hold); :meth:`Plant.derivative`
-is the same right-hand side in plain numpy for :func:`integrate_reference` (scipy ``solve_ivp``).
+the controller's nominal ones. :meth:`Plant.step` advances one control period with the valve
+command held (zero-order hold): ``substeps`` classic RK4 steps of ``dt`` (the default,
+``integrator="rk4"``), or, after :meth:`Plant.set_integrator`, one error-controlled pass over
+the period (:mod:`hydroarm.sim._dopri`). :meth:`Plant.derivative` is the same right-hand side in
+plain numpy for :func:`integrate_reference` (scipy ``solve_ivp``); :func:`replay_reference`
+integrates it along a logged command sequence.
 """
 
 from __future__ import annotations
@@ -12,9 +16,22 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from hydroarm.sim import _rigid, _rk4
+from hydroarm.sim import _dopri, _rigid, _rk4
 
-__all__ = ["Plant", "integrate_reference", "rk4_rigid"]
+__all__ = ["DEFAULT_STUDY_INTEGRATOR", "INTEGRATORS", "Plant", "integrate_reference", "replay_reference",
+           "rk4_rigid"]
+
+#: Plant integrators: classic RK4 at a fixed step, or an embedded pair of :mod:`hydroarm.sim._dopri`.
+INTEGRATORS = ("rk4", "dopri5", "bs3", "dop853")
+#: The integrator a study (many runs) uses unless it says otherwise: DOP853 at the default
+#: tolerances is at least as accurate as RK4 at 1e-4 s on the paper's cases with about a third of
+#: the right-hand-side evaluations; Dormand–Prince 5(4) at the same tolerances costs as much and
+#: is less accurate than RK4 on the smooth ones (docs/integration.md).
+DEFAULT_STUDY_INTEGRATOR = "dop853"
+#: Default tolerances of the error-controlled integrators (docs/integration.md): relative, and
+#: absolute per state kind [rad, rad/s, Pa, V]; the spool velocities get atol_spool · ω_v.
+DEFAULT_RTOL = 3e-8
+DEFAULT_ATOL = {"angle": 3e-10, "velocity": 3e-8, "pressure": 0.03, "spool": 3e-8}
 
 
 #: End stops at the joint limits (docs/parameters.md): stiffness [N·m/rad], damping [N·m·s/rad]
@@ -24,6 +41,10 @@ __all__ = ["Plant", "integrate_reference", "rk4_rigid"]
 STOP_STIFFNESS = 1.0e5
 STOP_DAMPING = 300.0
 STOP_ONSET = 2.0e-3
+#: Whether the stop law has a kink where q̇ turns round inside a stop (a damper acting only while
+#: pressing in); the error-controlled integrators then locate those turns (hydroarm.sim._dopri).
+#: The law above damps both ways and is C¹, so there is no such kink.
+STOP_DAMPER_KINK = False
 
 
 class Plant:
@@ -57,6 +78,78 @@ class Plant:
         self._tau = np.zeros(3)
         self._a1 = np.array([a.area_1 for a in actuators.actuators])
         self._a2 = np.array([a.area_2 for a in actuators.actuators])
+        self._limits = np.concatenate([arm.lower_limits, arm.upper_limits]).astype(np.float64)
+        self._stops = stops
+        self.set_integrator("rk4")
+
+    def set_integrator(self, method: str = "rk4", rtol: float = DEFAULT_RTOL, atol=None, max_step: float = 1e-3,
+                       stop_events: bool = True, controller: str = "pi") -> None:
+        """Choose how :meth:`step` integrates: ``"rk4"`` (fixed steps of the ``dt`` passed to
+        step) or an error-controlled pair (``"dop853"``, ``"dopri5"``, ``"bs3"``) with relative tolerance
+        ``rtol``, absolute tolerances ``atol`` per state kind (dict with keys angle [rad],
+        velocity [rad/s], pressure [Pa], spool [V]; missing keys take :data:`DEFAULT_ATOL`),
+        steps ≤ ``max_step`` [s], stop-crossing events on or off, and the ``"pi"`` or
+        ``"elementary"`` step-size controller. Resets the integration statistics."""
+        if method not in INTEGRATORS:
+            raise ValueError(f"integrator must be one of {', '.join(INTEGRATORS)}, got {method!r}")
+        if method != "rk4" and self.body is None:
+            raise ValueError(f"integrator {method!r} needs the compiled dynamics (dynamics='compiled')")
+        if controller not in ("pi", "elementary"):
+            raise ValueError(f"controller must be 'pi' or 'elementary', got {controller!r}")
+        if not (0.0 < rtol < 1.0) or not (max_step > 0.0):
+            raise ValueError(f"need 0 < rtol < 1 and max_step > 0 [s], got rtol = {rtol!r}, max_step = {max_step!r}")
+        tol = dict(DEFAULT_ATOL)
+        unknown = set(atol or {}) - set(tol)
+        if unknown:
+            raise ValueError(f"atol: unknown state kind {sorted(unknown)[0]!r}; valid: {', '.join(tol)}")
+        tol.update(atol or {})
+        if min(tol.values()) <= 0.0:
+            raise ValueError(f"atol must be > 0 for every state kind, got {tol}")
+        self.integrator = method
+        self.rtol, self.atol, self.max_step = float(rtol), tol, float(max_step)
+        self.stop_events, self.step_controller = bool(stop_events), controller
+        a = np.empty(self.n)
+        a[0:3], a[3:6], a[6:12] = tol["angle"], tol["velocity"], tol["pressure"]
+        if self.spool:
+            a[12:15] = tol["spool"]
+            a[15:18] = tol["spool"] * np.array([v.spool_natural_frequency for v in self.actuators.valves])
+        self._atol = a
+        if method != "rk4":
+            _, self._A, _, self._E, self._order = _dopri.TABLEAUX[method]
+        self._beta = 0.04 if controller == "pi" else 0.0
+        self.trace = None
+        self.reset_stats()
+
+    def reset_stats(self) -> None:
+        """Zero the integration statistics (:meth:`integration_stats`)."""
+        self._stats = np.zeros(_dopri.N_STATS)
+        self._stats[_dopri.S_HMIN] = np.inf
+        self._rk4_steps = 0
+        self._rk4_dt_min = np.inf
+        self._holds = 0
+
+    def record_steps(self, rows_per_hold: int = 64) -> None:
+        """Keep every step of the error-controlled integrator in :attr:`trace`: a list of
+        (hold index, end time in the hold [s], step [s], kind 0/1/2 = accepted / rejected by the
+        error test / retried at a stop contact or turn) arrays, one per hold."""
+        self.trace = []
+        self._trace_buf = np.zeros((rows_per_hold, 3))
+
+    def integration_stats(self) -> dict:
+        """What the integrator did since the last reset: steps, rejections, right-hand-side
+        evaluations, smallest step. A fixed RK4 reports no tolerance and no rejections."""
+        if self.integrator == "rk4":
+            return {"integrator": "rk4", "steps": self._rk4_steps, "rhs_evals": 4 * self._rk4_steps,
+                    "smallest_step_s": float(self._rk4_dt_min) if self._rk4_steps else None,
+                    "holds": self._holds}
+        s = self._stats
+        return {"integrator": self.integrator, "rtol": self.rtol, "atol": dict(self.atol),
+                "max_step_s": self.max_step, "controller": self.step_controller, "stop_events": self.stop_events,
+                "steps": int(s[_dopri.S_ACCEPTED]), "rejected_steps": int(s[_dopri.S_REJECTED]),
+                "stop_crossing_retries": int(s[_dopri.S_EVENT]), "rhs_evals": int(s[_dopri.S_RHS]),
+                "smallest_step_s": float(s[_dopri.S_HMIN]) if s[_dopri.S_ACCEPTED] else None,
+                "largest_step_s": float(s[_dopri.S_HMAX]) if s[_dopri.S_ACCEPTED] else None,
+                "forced_steps": int(s[_dopri.S_FORCED]), "holds": self._holds}
 
     def set_payload(self, kg: float) -> None:
         """Change the payload at the end effector [kg] (the arm's model and the compiled copy)."""
@@ -107,6 +200,18 @@ class Plant:
         """q̈ [rad/s²] at state x (ABA with the plant's current payload)."""
         return self.arm.forward_dynamics(x[0:3], x[3:6], self.torques(x))
 
+    def derivative_compiled(self, x, u) -> np.ndarray:
+        """ẋ as the integrators see it (:func:`hydroarm.sim._rk4.derivative`, one compiled call)."""
+        if self.body is None:
+            return self.derivative(x, u)
+        if self.arm.payload_kg != self._body_payload:
+            self.set_payload(self.arm.payload_kg)
+        x = np.ascontiguousarray(x, dtype=np.float64)
+        dx = np.empty(self.n)
+        _rk4.derivative(x, np.ascontiguousarray(u, dtype=np.float64), self.prm, self.fric, self.spool, self.body, dx,
+                        self._qs, self._vs, self._tau, self._dh, np.empty(3), np.zeros(66))
+        return dx
+
     def derivative(self, x, u) -> np.ndarray:
         """ẋ for a held valve command u [V] (plain numpy + kernel; for reference integration)."""
         x = np.asarray(x, float)
@@ -122,16 +227,25 @@ class Plant:
         return dx
 
     def step(self, x, u, dt: float, substeps: int) -> None:
-        """Advance x in place by ``substeps`` RK4 steps of ``dt`` [s] with u [V] held.
+        """Advance x in place by one hold of ``substeps`` × ``dt`` [s] with u [V] held: RK4 steps
+        of ``dt``, or the error-controlled integrator over the whole hold (:meth:`set_integrator`).
 
         A payload changed on ``self.arm`` is picked up here (the compiled copy is re-packed).
         """
         u = np.ascontiguousarray(u, dtype=np.float64)
+        self._holds += 1
         if self.body is not None:
             if self.arm.payload_kg != self._body_payload:  # changed on the arm directly
                 self.set_payload(self.arm.payload_kg)
+            if self.integrator != "rk4":
+                self._hold(x, u, float(dt) * int(substeps))
+                return
             _rk4.rk4_steps(x, u, float(dt), int(substeps), self.prm, self.fric, self.spool, self.body)
+            self._rk4_steps += int(substeps)
+            self._rk4_dt_min = min(self._rk4_dt_min, float(dt))
             return
+        self._rk4_steps += int(substeps)
+        self._rk4_dt_min = min(self._rk4_dt_min, float(dt))
         model, data = self.arm.model, self.arm.data
         xs, acc, k, dh = self._xs, self._acc, self._k, self._dh
         qs, vs, tau = self._qs, self._vs, self._tau
@@ -144,23 +258,62 @@ class Plant:
                 a = aba(model, data, qs, vs, tau)
                 advance(s, x, xs, a, dh, acc, k, dt, u, prm, fric, spool, qs, vs, tau)
 
+    def _hold(self, x, u, T: float) -> None:
+        from hydroarm.errors import SimulationDiverged
+
+        buf = self._trace_buf if self.trace is not None else _NO_TRACE
+        rows = _dopri.hold(x, u, T, self.prm, self.fric, self.spool, self.body, self._A, self._E, self._order,
+                           self._beta, self._atol, self.rtol, min(self.max_step, T), self._limits,
+                           self.stop_events and self._stops, self.stop_events and self._stops and STOP_DAMPER_KINK,
+                           self._stats, buf)
+        if rows < 0:
+            raise SimulationDiverged(f"{self.integrator}: more than {_dopri.MAX_STEPS_PER_HOLD} steps in one "
+                                     f"hold of {T:g} [s] (smallest step {self._stats[_dopri.S_HMIN]:.3g} [s])")
+        if self.trace is not None:
+            rec = np.empty((rows, 4))
+            rec[:, 0] = self._holds - 1
+            rec[:, 1:] = buf[:rows]
+            self.trace.append(rec)
+
+
+_NO_TRACE = np.zeros((0, 3))
+
 
 def integrate_reference(plant: Plant, x0, u_of_t, t_end: float, rtol: float = 1e-9, atol=None,
-                        method: str = "Radau", t_eval=None):
+                        method: str = "Radau", t_eval=None, rhs: str = "numpy"):
     """Adaptive reference solution (scipy ``solve_ivp``) of the plant for a command ``u_of_t(t)``.
 
-    For accuracy checks of the fixed-step RK4. ``atol`` defaults to 1e-12 on angles and
-    velocities and 1e-3 [Pa] on pressures.
+    For accuracy checks of the plant integrators. ``atol`` defaults to 1e-12 on angles and
+    velocities and 1e-3 [Pa] on pressures. ``rhs="numpy"``: :meth:`Plant.derivative` (pin.aba);
+    ``"compiled"``: :meth:`Plant.derivative_compiled`, the same equations about 10× faster.
     """
     from scipy.integrate import solve_ivp
 
     if atol is None:
         atol = np.concatenate([np.full(6, 1e-12), np.full(6, 1e-3), np.full(plant.n - 12, 1e-9)])
-    sol = solve_ivp(lambda t, x: plant.derivative(x, u_of_t(t)), (0.0, t_end), np.asarray(x0, float),
+    f = plant.derivative_compiled if rhs == "compiled" else plant.derivative
+    sol = solve_ivp(lambda t, x: f(x, u_of_t(t)), (0.0, t_end), np.asarray(x0, float),
                     method=method, rtol=rtol, atol=atol, t_eval=t_eval, dense_output=False)
     if not sol.success:
         raise RuntimeError(f"reference integration failed: {sol.message}")
     return sol
+
+
+def replay_reference(plant: Plant, x0, u, T: float, payload=None, rtol: float = 1e-10, method: str = "LSODA",
+                     atol=None, rhs: str = "numpy"):
+    """States at the hold boundaries of the plant driven by the held commands ``u`` (n, 3) [V],
+    each held for ``T`` [s], integrated by :func:`integrate_reference` hold by hold (restarted
+    where the command jumps). ``payload`` (n,) [kg] sets the plant's payload for each hold.
+    Returns (n + 1, plant.n): x0, then the state after each hold."""
+    u = np.asarray(u, float)
+    out = np.empty((len(u) + 1, plant.n))
+    out[0] = x = np.asarray(x0, float)
+    for k, uk in enumerate(u):
+        if payload is not None and plant.arm.payload_kg != payload[k]:
+            plant.set_payload(float(payload[k]))
+        sol = integrate_reference(plant, x, lambda t, uk=uk: uk, T, rtol=rtol, atol=atol, method=method, rhs=rhs)
+        out[k + 1] = x = sol.y[:, -1]
+    return out
 
 
 def rk4_rigid(arm, q, v, tau_of, dt: float, steps: int):

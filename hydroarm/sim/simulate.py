@@ -71,6 +71,9 @@ def build_plant(scenario) -> Plant:
     _scale_masses(m.arm, scenario.arm.mass_scale)
     plant = Plant(m.arm, m.actuators, joint_friction=scenario.plant.joint_friction)
     plant.bounds = divergence_bounds(plant)
+    ig = scenario.integrator
+    plant.set_integrator(ig.method, rtol=ig.rtol, atol=ig.atol, max_step=ig.max_step, stop_events=ig.stop_events,
+                         controller=ig.step_controller)
     return plant
 
 
@@ -175,7 +178,8 @@ def simulate(scenario, progress: bool = True, viz=False, controller=None, contro
     series = {key: val[:k_end] for key, val in log.items()}
     _kinematics(series, arm)
     meta = {"controller": getattr(ctrl, "name", type(ctrl).__name__), "wall_time_s": wall, "cpu_time_s": cpu,
-            "hydroarm_version": __version__, "scenario": sc.name, **run_facts(arm, ctrl)}
+            "hydroarm_version": __version__, "scenario": sc.name, "integration": plant.integration_stats(),
+            **run_facts(arm, ctrl)}
     result = Result(series, resolved_scenario(sc).to_toml(), status, message, meta)
     if status != "completed":
         err = SimulationDiverged(message)
