@@ -168,8 +168,9 @@ def test_default_error_control_is_at_least_as_accurate_as_rk4(case):
 
 def test_stop_press_case_more_accurate_than_rk4():
     """Open loop, joint 3 driven into its lower stop (contact at ~0.3 s, pressing until 1 s):
-    the study default beats RK4, and locating the contacts and turns in the stop makes it
-    markedly more accurate than letting the error test step across them."""
+    the study default beats RK4, and locating the contacts is never worse than letting the error
+    test step across them (the stop law is C¹, so the gain is small: ~15 % here; with the
+    earlier damper that switched on at contact it was 47×)."""
     plant, x0, u, _ = stop_press_case(1.0)
     ref = replay_reference(plant, x0, u, 1e-3)
     assert (ref[:, 2] < plant.arm.lower_limits[2]).mean() > 0.5  # mostly inside the stop
@@ -182,7 +183,7 @@ def test_stop_press_case_more_accurate_than_rk4():
     best = out[DEFAULT_STUDY_INTEGRATOR, True]
     for kind in ("angle", "velocity", "pressure"):
         assert best[kind] <= out["rk4", True][kind], out
-        assert best[kind] <= 0.2 * out[DEFAULT_STUDY_INTEGRATOR, False][kind], out
+        assert best[kind] <= out[DEFAULT_STUDY_INTEGRATOR, False][kind], out
 
 
 def test_meta_reports_integration_figures():
