@@ -282,35 +282,6 @@ class ArmActuators(v.Replaceable):
         kernel.actuator_torques(_vec("q", q), _vec("qd", qd), _vec("p", p, 6), self.packed_params, out)
         return out
 
-    # ------------------------------------------------------------------ numpy reference
-    def _positions_reference(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        y = np.array([q[0], q[1], self.linkage.position(q[2])])
-        ja = np.array([1.0, 1.0, self.linkage.jacobian(q[2])])
-        return y, ja
-
-    def pressure_derivatives_reference(self, q, qd, p, u) -> np.ndarray:
-        """Plain-numpy :meth:`pressure_derivatives`, composed from the component classes."""
-        q, qd, p, u = _vec("q", q), _vec("qd", qd), _vec("p", p, 6), _vec("u", u)
-        y, ja = self._positions_reference(q)
-        out = np.empty(6)
-        for i, (act, valve) in enumerate(zip(self.actuators, self.valves)):
-            out[2 * i], out[2 * i + 1] = act.pressure_rates(
-                y[i], ja[i] * qd[i], p[2 * i], p[2 * i + 1], u[i],
-                valve, self.supply, self.fluid, self.relief,
-            )
-        return out
-
-    def joint_torques_reference(self, q, qd, p) -> np.ndarray:
-        """Plain-numpy :meth:`joint_torques`, composed from the component classes."""
-        q, qd, p = _vec("q", q), _vec("qd", qd), _vec("p", p, 6)
-        _, ja = self._positions_reference(q)
-        return np.array(
-            [
-                ja[i] * act.output_force(ja[i] * qd[i], p[2 * i], p[2 * i + 1])
-                for i, act in enumerate(self.actuators)
-            ]
-        )
-
     # ------------------------------------------------------------------ controller terms
     def actuator_forces(self, p) -> np.ndarray:
         """x3 (3,): A1 P1 − A2 P2 per actuator [N·m, N·m, N] (Eq. 8, 15)."""

@@ -12,8 +12,13 @@ and :class:`~hydroarm.actuators.Cylinder`. It is written in the actuator's own c
 
 The paper's ``V2 = V02 − A2 y`` is the same law with its V02 = our V02 + A2 y_max. Both dead
 volumes are the volumes at the stops, hose included; travel outside [y_min, y_max] is clipped
-in the volumes (the end stops are the simulator's business). These numpy methods are the readable
-reference; :mod:`hydroarm.actuators.kernel` is the compiled copy the simulator calls.
+in the volumes (the end stops are the simulator's business).
+
+Eq. 8, the volume pair of Eq. 9–10 and the brackets of Eq. 9–10 are written once, as the
+compiled scalars :func:`actuator_force`, :func:`chamber_volumes` and :func:`net_inflows` (on
+:mod:`hydroarm.actuators.chamber`'s laws); the actuator kernel (:mod:`hydroarm.actuators.kernel`)
+and the controllers' kernels call them, and :class:`HydraulicActuator`'s methods are their numpy
+ufuncs.
 """
 
 from __future__ import annotations
@@ -21,12 +26,62 @@ from __future__ import annotations
 from abc import ABC, abstractmethod
 
 import numpy as np
-from hydroarm.actuators.chamber import Chamber
+from hydroarm.actuators.chamber import Chamber, _leakage_ufunc, leakage_flow, volume
 from hydroarm.actuators.fluid import Fluid
 from hydroarm.actuators.friction import Friction
 from hydroarm.actuators.relief_valve import ReliefValve
 from hydroarm.actuators.servo_valve import ServoValve
 from hydroarm.actuators.supply import Supply
+from hydroarm.actuators._ufunc import ufunc
+from numba import njit
+
+
+@njit(cache=True, inline="always")
+def actuator_force(a1, p1, a2, p2):
+    """x3 = A1 P1 − A2 P2 [N or N·m] (Eq. 8), without friction."""
+    return a1 * p1 - a2 * p2  # Eq. 8
+
+
+@njit(cache=True, inline="always")
+def chamber_volumes(y, a1, a2, y_min, y_max, v01, v02):
+    """(V1, V2) [m³] at position y: V01 + A1 (y − y_min), V02 + A2 (y_max − y), each swept part
+    clipped at 0 (Eq. 9–10 volumes)."""
+    return volume(v01, a1 * (y - y_min)), volume(v02, a2 * (y_max - y))
+
+
+@njit(cache=True, inline="always")
+def net_inflows(yd, p1, p2, q1v, q2v, a1, a2, c_in, c_ex1, c_ex2, pr, q1r, q2r):
+    """(q1, q2) net inflows of both chambers [m³/s] (Eq. 9–10 brackets) at the actuator velocity
+    yd for the valve flows Q1 = q1v (into 1), Q2 = q2v (out of 2) and relief flows q1r, q2r."""
+    leak = leakage_flow(c_in, p1, p2)
+    q1 = q1v - a1 * yd - leak - leakage_flow(c_ex1, p1, pr) - q1r
+    q2 = -q2v + a2 * yd + leak - leakage_flow(c_ex2, p2, pr) - q2r
+    return q1, q2
+
+
+@ufunc
+def _force_ufunc(a1, p1, a2, p2):
+    return actuator_force(a1, p1, a2, p2)
+
+
+@ufunc
+def _volume_1_ufunc(y, a1, a2, y_min, y_max, v01, v02):
+    return chamber_volumes(y, a1, a2, y_min, y_max, v01, v02)[0]
+
+
+@ufunc
+def _volume_2_ufunc(y, a1, a2, y_min, y_max, v01, v02):
+    return chamber_volumes(y, a1, a2, y_min, y_max, v01, v02)[1]
+
+
+@ufunc
+def _inflow_1_ufunc(yd, p1, p2, q1v, q2v, a1, a2, c_in, c_ex1, c_ex2, pr, q1r, q2r):
+    return net_inflows(yd, p1, p2, q1v, q2v, a1, a2, c_in, c_ex1, c_ex2, pr, q1r, q2r)[0]
+
+
+@ufunc
+def _inflow_2_ufunc(yd, p1, p2, q1v, q2v, a1, a2, c_in, c_ex1, c_ex2, pr, q1r, q2r):
+    return net_inflows(yd, p1, p2, q1v, q2v, a1, a2, c_in, c_ex1, c_ex2, pr, q1r, q2r)[1]
 
 
 def _ret(a: np.ndarray):
@@ -81,30 +136,25 @@ class HydraulicActuator(ABC):
 
     def volumes(self, y):
         """(V1, V2) [m³] at position y."""
-        y = np.asarray(y, dtype=float)
-        c1, c2 = self.chambers
-        return (
-            c1.volume(self.area_1 * (y - self.position_min)),
-            c2.volume(self.area_2 * (self.position_max - y)),
-        )
+        args = (np.asarray(y, dtype=float), self.area_1, self.area_2, self.position_min, self.position_max,
+                self.dead_volume_1, self.dead_volume_2)
+        return _ret(_volume_1_ufunc(*args)), _ret(_volume_2_ufunc(*args))
 
     def force(self, p1, p2):
         """Hydraulic force/torque A1 P1 − A2 P2 (Eq. 8), without friction."""
-        return _ret(self.area_1 * np.asarray(p1, float) - self.area_2 * np.asarray(p2, float))
+        return _ret(_force_ufunc(self.area_1, np.asarray(p1, float), self.area_2, np.asarray(p2, float)))
 
     def internal_leakage_flow(self, p1, p2):
         """Cross-port leakage from chamber 1 to chamber 2 [m³/s]: C_in (P1 − P2)."""
-        return _ret(self.internal_leakage * (np.asarray(p1, float) - np.asarray(p2, float)))
+        return _ret(_leakage_ufunc(self.internal_leakage, np.asarray(p1, float), np.asarray(p2, float)))
 
     def net_inflows(self, y, ydot, p1, p2, q1_valve, q2_valve, supply: Supply, relief: ReliefValve):
         """(q1, q2): net inflows of both chambers [m³/s] (Eq. 9–10 brackets)."""
-        ydot = np.asarray(ydot, dtype=float)
-        c1, c2 = self.chambers
-        pr = supply.return_pressure
-        leak = self.internal_leakage_flow(p1, p2)
-        q1 = q1_valve - self.area_1 * ydot - leak - c1.leakage_flow(p1, pr) - relief.flow(p1)
-        q2 = -q2_valve + self.area_2 * ydot + leak - c2.leakage_flow(p2, pr) - relief.flow(p2)
-        return _ret(np.asarray(q1)), _ret(np.asarray(q2))
+        args = (np.asarray(ydot, dtype=float), np.asarray(p1, float), np.asarray(p2, float),
+                np.asarray(q1_valve, float), np.asarray(q2_valve, float), self.area_1, self.area_2,
+                self.internal_leakage, self.external_leakage_1, self.external_leakage_2, supply.return_pressure,
+                np.asarray(relief.flow(p1)), np.asarray(relief.flow(p2)))
+        return _ret(_inflow_1_ufunc(*args)), _ret(_inflow_2_ufunc(*args))
 
     def pressure_rates(
         self,

@@ -20,6 +20,9 @@ a chamber at the floor recovers as soon as fluid arrives. With ``w`` linear near
 local dynamics are ``d(P − P_cav)/dt = −a (P − P_cav)``; RK4's amplification for that is
 1 − z + z²/2 − z³/6 + z⁴/24 > 0 for every z = a·dt, so RK4 does not step below the floor while
 z < 2.785 (its stability limit).
+
+w is written once, as the compiled scalar :func:`decompression_factor`; the chamber law
+(:func:`hydroarm.actuators.chamber.pressure_rate`) and :meth:`Fluid.decompression_factor` call it.
 """
 
 from __future__ import annotations
@@ -28,6 +31,24 @@ from dataclasses import dataclass
 
 import numpy as np
 from hydroarm.actuators import _validate as v
+from hydroarm.actuators._ufunc import ufunc
+from numba import njit
+
+
+@njit(cache=True, inline="always")
+def decompression_factor(p, p_cav, band):
+    """w(P) [-] of the module docstring for the floor ``p_cav`` and band ``band`` [Pa]."""
+    s = (p - p_cav) / band
+    if s >= 1.0:
+        return 1.0
+    if s >= 0.0:
+        return s + s * s - s * s * s
+    return s
+
+
+@ufunc
+def _decompression_ufunc(p, p_cav, band):
+    return decompression_factor(p, p_cav, band)
 
 
 @dataclass(frozen=True)
@@ -47,6 +68,5 @@ class Fluid(v.Replaceable):
 
     def decompression_factor(self, pressure):
         """w(P) of the module docstring: 1 well above the floor, 0 at it, linear below."""
-        s = (np.asarray(pressure, dtype=float) - self.cavitation_pressure) / self.cavitation_band
-        w = np.where(s >= 1.0, 1.0, np.where(s >= 0.0, s + s * s - s * s * s, s))
+        w = _decompression_ufunc(np.asarray(pressure, dtype=float), self.cavitation_pressure, self.cavitation_band)
         return w if w.ndim else float(w)

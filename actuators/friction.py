@@ -7,15 +7,32 @@ friction into the unknown ``d_act``. hydroarm models seal friction as
 
 in the actuator's own coordinate (N and m/s for the cylinder, N·m and rad/s for a rotary). The
 tanh replaces sign(v) so that the force is smooth; its largest slope is b + F_c / v_c, which the
-simulator's step must resolve together with the joint inertia (docs/parameters.md).
+simulator's step must resolve together with the joint inertia (docs/parameters.md). The law is
+the compiled scalar :func:`friction_force`, which the actuator kernel calls and
+:meth:`Friction.force` wraps.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
+import math
+
 import numpy as np
 from hydroarm.actuators import _validate as v
+from hydroarm.actuators._ufunc import ufunc
+from numba import njit
+
+
+@njit(cache=True, inline="always")
+def friction_force(vel, b, fc, vc):
+    """F_f = b vel + F_c tanh(vel / v_c) at the velocity vel, with its sign (module docstring)."""
+    return b * vel + fc * math.tanh(vel / vc)
+
+
+@ufunc
+def _friction_ufunc(vel, b, fc, vc):
+    return friction_force(vel, b, fc, vc)
 
 
 @dataclass(frozen=True)
@@ -33,8 +50,7 @@ class Friction(v.Replaceable):
 
     def force(self, velocity):
         """Friction force/torque opposing ``velocity`` (returned with the sign of velocity)."""
-        vel = np.asarray(velocity, dtype=float)
-        f = self.viscous * vel + self.coulomb * np.tanh(vel / self.coulomb_velocity)
+        f = _friction_ufunc(np.asarray(velocity, dtype=float), self.viscous, self.coulomb, self.coulomb_velocity)
         return f if f.ndim else float(f)
 
     @property

@@ -1,11 +1,13 @@
 """Compiled hot path: all three actuators' pressure derivatives in one numba call (Eq. 3–13).
 
 The simulator's RK4 evaluates the actuators four times per step (800 000 times in the paper's
-20 s run at 1e-4 s), so this module holds numba ``@njit(cache=True)`` copies of the equations of
-:mod:`~hydroarm.actuators.base_actuator`, :mod:`~hydroarm.actuators.servo_valve`,
-:mod:`~hydroarm.actuators.orifice`, :mod:`~hydroarm.actuators.fluid`,
-:mod:`~hydroarm.actuators.relief_valve`, :mod:`~hydroarm.actuators.friction` and
-:mod:`~hydroarm.actuators.linkage`, reading every parameter from one flat float64 array built by
+20 s run at 1e-4 s), so this module composes, for the three actuators at once, the compiled
+scalar laws of the component modules — :mod:`~hydroarm.actuators.base_actuator` (Eq. 8, the
+Eq. 9–10 volumes and brackets), :mod:`~hydroarm.actuators.chamber` (Eq. 9–10),
+:mod:`~hydroarm.actuators.servo_valve` (Eq. 11–13), :mod:`~hydroarm.actuators.orifice`,
+:mod:`~hydroarm.actuators.fluid`, :mod:`~hydroarm.actuators.relief_valve`,
+:mod:`~hydroarm.actuators.friction` and :mod:`~hydroarm.actuators.linkage` (Eq. 3–4) — and
+writes none of them again. Every parameter is read from one flat float64 array built by
 :func:`pack` (or ``ArmActuators.packed_params``). All arrays are float64, C-contiguous; the
 functions allocate nothing and write into ``out`` arrays the caller preallocates, so they can be
 called from another ``@njit`` function (the simulator's RK4 step) or from Python.
@@ -30,106 +32,126 @@ volume at zero (the end stops themselves are the simulator's). Compiled with ``c
 first import in a fresh checkout compiles for a few seconds, later ones load the cache.
 
 Layout of ``prm``: actuator i (0, 1, 2) occupies ``prm[i*NA : (i+1)*NA]`` indexed by the ``I_*``
-offsets below; the global block starts at ``G0 = 3*NA`` and is indexed by the ``G_*`` constants.
+offsets of :data:`ACTUATOR`; the global block :data:`GLOBAL` starts at ``G0 = 3*NA`` and is indexed
+by the ``G_*`` constants. Both are declared once below (:func:`hydroarm._layout.layout`).
 """
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
+from hydroarm.actuators.base_actuator import actuator_force, chamber_volumes, net_inflows
+from hydroarm.actuators.chamber import pressure_rate
+from hydroarm.actuators.friction import friction_force
+from hydroarm.actuators.linkage import hinge_jacobian, hinge_length
+from hydroarm.actuators.relief_valve import relief_flow
+from hydroarm.actuators.servo_valve import flow_1, flow_2, saturate, spool_acceleration
 from numba import njit
 
-# --- per-actuator block (offsets inside prm[i*NA:(i+1)*NA]) -----------------------------------
-I_KIND = 0  # 0 = rotary (y = q, J_a = 1), 1 = cylinder through the hinge (Eq. 3–4)
-I_A1 = 1  # [m²] or [m³/rad]
-I_A2 = 2  # [m²] or [m³/rad]
-I_YMIN = 3  # [m] or [rad] stop where chamber 1 is at its dead volume
-I_YMAX = 4  # [m] or [rad] stop where chamber 2 is at its dead volume
-I_V01 = 5  # [m³]
-I_V02 = 6  # [m³]
-I_CIN = 7  # [m³/(s·Pa)]
-I_CEX1 = 8  # [m³/(s·Pa)]
-I_CEX2 = 9  # [m³/(s·Pa)]
-I_KQ = 10  # [m³/(s·V·√Pa)]
-I_UMAX = 11  # [V]
-I_PT = 12  # [Pa] orifice laminar transition
-I_WV = 13  # [rad/s] spool natural frequency (0 = static)
-I_ZV = 14  # [-] spool damping
-I_BV = 15  # [N·s/m] or [N·m·s/rad] viscous friction
-I_FC = 16  # [N] or [N·m] Coulomb friction
-I_VC = 17  # [m/s] or [rad/s] Coulomb tanh velocity scale
-I_D0 = 18  # [m] hinge retracted length (cylinder only)
-I_D1 = 19  # [m] hinge distance on the upper arm (cylinder only)
-I_D2 = 20  # [m] hinge distance on the forearm (cylinder only)
-NA = 21
-# --- global block (offsets from G0) -----------------------------------------------------------
-G0 = 3 * NA
-G_PS = G0 + 0  # [Pa] supply pressure
-G_PR = G0 + 1  # [Pa] return pressure
-G_BETA = G0 + 2  # [Pa] bulk modulus
-G_PCAV = G0 + 3  # [Pa] cavitation floor
-G_DCAV = G0 + 4  # [Pa] cavitation band
-G_PCRACK = G0 + 5  # [Pa] relief cracking pressure
-G_DREL = G0 + 6  # [Pa] relief smoothing band
-G_KREL = G0 + 7  # [m³/(s·Pa)] relief gain
-G_SPOOL = G0 + 8  # 1.0 if the valves have spool dynamics, else 0.0
-N_PARAMS = G0 + 9
+from hydroarm._layout import layout
+
+#: One actuator's block of ``prm`` (each entry one float).
+ACTUATOR = layout(
+    ("KIND", 1),  # 0 = rotary (y = q, J_a = 1), 1 = cylinder through the hinge (Eq. 3–4)
+    ("A1", 1),  # [m²] or [m³/rad]
+    ("A2", 1),  # [m²] or [m³/rad]
+    ("YMIN", 1),  # [m] or [rad] stop where chamber 1 is at its dead volume
+    ("YMAX", 1),  # [m] or [rad] stop where chamber 2 is at its dead volume
+    ("V01", 1),  # [m³]
+    ("V02", 1),  # [m³]
+    ("CIN", 1),  # [m³/(s·Pa)]
+    ("CEX1", 1),  # [m³/(s·Pa)]
+    ("CEX2", 1),  # [m³/(s·Pa)]
+    ("KQ", 1),  # [m³/(s·V·√Pa)]
+    ("UMAX", 1),  # [V]
+    ("PT", 1),  # [Pa] orifice laminar transition
+    ("WV", 1),  # [rad/s] spool natural frequency (0 = static)
+    ("ZV", 1),  # [-] spool damping
+    ("BV", 1),  # [N·s/m] or [N·m·s/rad] viscous friction
+    ("FC", 1),  # [N] or [N·m] Coulomb friction
+    ("VC", 1),  # [m/s] or [rad/s] Coulomb tanh velocity scale
+    ("D0", 1),  # [m] hinge retracted length (cylinder only)
+    ("D1", 1),  # [m] hinge distance on the upper arm (cylinder only)
+    ("D2", 1),  # [m] hinge distance on the forearm (cylinder only)
+)
+NA = ACTUATOR.size
+#: The global block of ``prm``, after the three actuator blocks.
+GLOBAL = layout(
+    ("PS", 1),  # [Pa] supply pressure
+    ("PR", 1),  # [Pa] return pressure
+    ("BETA", 1),  # [Pa] bulk modulus
+    ("PCAV", 1),  # [Pa] cavitation floor
+    ("DCAV", 1),  # [Pa] cavitation band
+    ("PCRACK", 1),  # [Pa] relief cracking pressure
+    ("DREL", 1),  # [Pa] relief smoothing band
+    ("KREL", 1),  # [m³/(s·Pa)] relief gain
+    ("SPOOL", 1),  # 1.0 if the valves have spool dynamics, else 0.0
+    base=3 * NA,
+)
+G0 = GLOBAL.base
+N_PARAMS = GLOBAL.end
+# module-level ints, frozen by numba as compile-time constants (tests/test_layouts.py checks them)
+I_KIND = ACTUATOR["KIND"]
+I_A1 = ACTUATOR["A1"]
+I_A2 = ACTUATOR["A2"]
+I_YMIN = ACTUATOR["YMIN"]
+I_YMAX = ACTUATOR["YMAX"]
+I_V01 = ACTUATOR["V01"]
+I_V02 = ACTUATOR["V02"]
+I_CIN = ACTUATOR["CIN"]
+I_CEX1 = ACTUATOR["CEX1"]
+I_CEX2 = ACTUATOR["CEX2"]
+I_KQ = ACTUATOR["KQ"]
+I_UMAX = ACTUATOR["UMAX"]
+I_PT = ACTUATOR["PT"]
+I_WV = ACTUATOR["WV"]
+I_ZV = ACTUATOR["ZV"]
+I_BV = ACTUATOR["BV"]
+I_FC = ACTUATOR["FC"]
+I_VC = ACTUATOR["VC"]
+I_D0 = ACTUATOR["D0"]
+I_D1 = ACTUATOR["D1"]
+I_D2 = ACTUATOR["D2"]
+G_PS = GLOBAL["PS"]
+G_PR = GLOBAL["PR"]
+G_BETA = GLOBAL["BETA"]
+G_PCAV = GLOBAL["PCAV"]
+G_DCAV = GLOBAL["DCAV"]
+G_PCRACK = GLOBAL["PCRACK"]
+G_DREL = GLOBAL["DREL"]
+G_KREL = GLOBAL["KREL"]
+G_SPOOL = GLOBAL["SPOOL"]
 
 
 @njit(cache=True, inline="always")
-def _root(dp, pt):
-    """Regularised signed sqrt (orifice.py): exact above p_t, C² quintic below (Eq. 11–12)."""
-    a = abs(dp)
-    if a >= pt:
-        r = math.sqrt(a)
-    else:
-        s = a / pt
-        s2 = s * s
-        r = math.sqrt(pt) * s * (45.0 - 18.0 * s2 + 5.0 * s2 * s2) * 0.03125
-    return r if dp >= 0.0 else -r
-
-
-@njit(cache=True, inline="always")
-def _relief(p, crack, band, gain):
-    """Relief flow out of a chamber (relief_valve.py)."""
-    x = p - crack
-    if x <= 0.0:
-        return 0.0
-    if x < band:
-        return gain * x * x / (2.0 * band)
-    return gain * (x - 0.5 * band)
-
-
-@njit(cache=True, inline="always")
-def _rate(p, vol, q, beta, pcav, dcav):
-    """β/V [max(q,0) + w(P) min(q,0)] (Eq. 9–10 with the cavitation floor, fluid.py)."""
-    if q < 0.0:
-        s = (p - pcav) / dcav
-        if s < 1.0:
-            if s >= 0.0:
-                q = q * (s + s * s - s * s * s)
-            else:
-                q = q * s
-    return beta / vol * q
-
-
-@njit(cache=True, inline="always")
-def _position(qi, prm, b):
-    """(y, J_a) of actuator block b at joint angle qi (Eq. 3–4, 6)."""
+def position(qi, prm, b):
+    """(y, J_a) of actuator block b at joint angle qi: (qi, 1) for a rotary (Eq. 6), the hinge's
+    stroke L(qi) − d0 and J_a3 for the cylinder (Eq. 3–4)."""
     if prm[b + I_KIND] == 0.0:
         return qi, 1.0
     d1 = prm[b + I_D1]
     d2 = prm[b + I_D2]
-    L = math.sqrt(d1 * d1 + d2 * d2 + 2.0 * d1 * d2 * math.cos(qi))  # Eq. 3, cos(π−q) = −cos q
-    return L - prm[b + I_D0], -d1 * d2 * math.sin(qi) / L  # Eq. 4
+    L = hinge_length(qi, d1, d2)
+    return L - prm[b + I_D0], hinge_jacobian(qi, d1, d2, L)
+
+
+@njit(cache=True, inline="always")
+def volumes(y, prm, b):
+    """(V1, V2) [m³] of actuator block b at position y (Eq. 9–10 volumes)."""
+    return chamber_volumes(y, prm[b + I_A1], prm[b + I_A2], prm[b + I_YMIN], prm[b + I_YMAX],
+                           prm[b + I_V01], prm[b + I_V02])
+
+
+@njit(cache=True, inline="always")
+def force(p1, p2, prm, b):
+    """x3 = A1 P1 − A2 P2 of actuator block b (Eq. 8)."""
+    return actuator_force(prm[b + I_A1], p1, prm[b + I_A2], p2)
 
 
 @njit(cache=True)
 def actuator_positions(q, prm, y, ja):
     """y (3,) ← actuator positions, ja (3,) ← J_a = dy/dq (Eq. 3–4, 6)."""
     for i in range(3):
-        y[i], ja[i] = _position(q[i], prm, i * NA)
+        y[i], ja[i] = position(q[i], prm, i * NA)
 
 
 @njit(cache=True)
@@ -145,35 +167,18 @@ def pressure_rates(q, qd, p, x_v, prm, dp):
     krel = prm[G_KREL]
     for i in range(3):
         b = i * NA
-        y, ja = _position(q[i], prm, b)
-        yd = ja * qd[i]
-        a1 = prm[b + I_A1]
-        a2 = prm[b + I_A2]
-        s1 = y - prm[b + I_YMIN]
-        s2 = prm[b + I_YMAX] - y
-        v1 = prm[b + I_V01] + a1 * (s1 if s1 > 0.0 else 0.0)  # Eq. 9 volume
-        v2 = prm[b + I_V02] + a2 * (s2 if s2 > 0.0 else 0.0)  # Eq. 10 volume
+        y, ja = position(q[i], prm, b)
+        v1, v2 = volumes(y, prm, b)
         p1 = p[2 * i]
         p2 = p[2 * i + 1]
-        umax = prm[b + I_UMAX]
-        x = x_v[i]
-        if x > umax:
-            x = umax
-        elif x < -umax:
-            x = -umax
-        kx = prm[b + I_KQ] * x
+        x = saturate(x_v[i], prm[b + I_UMAX])
+        kq = prm[b + I_KQ]
         pt = prm[b + I_PT]
-        if x >= 0.0:
-            q1 = kx * _root(ps - p1, pt)  # Eq. 11
-            q2 = kx * _root(p2 - pr, pt)  # Eq. 12
-        else:
-            q1 = kx * _root(p1 - pr, pt)  # Eq. 11
-            q2 = kx * _root(ps - p2, pt)  # Eq. 12
-        leak = prm[b + I_CIN] * (p1 - p2)
-        n1 = q1 - a1 * yd - leak - prm[b + I_CEX1] * (p1 - pr) - _relief(p1, crack, drel, krel)
-        n2 = -q2 + a2 * yd + leak - prm[b + I_CEX2] * (p2 - pr) - _relief(p2, crack, drel, krel)
-        dp[2 * i] = _rate(p1, v1, n1, beta, pcav, dcav)  # Eq. 9
-        dp[2 * i + 1] = _rate(p2, v2, n2, beta, pcav, dcav)  # Eq. 10
+        n1, n2 = net_inflows(ja * qd[i], p1, p2, flow_1(x, p1, ps, pr, kq, pt), flow_2(x, p2, ps, pr, kq, pt),
+                             prm[b + I_A1], prm[b + I_A2], prm[b + I_CIN], prm[b + I_CEX1], prm[b + I_CEX2], pr,
+                             relief_flow(p1, crack, drel, krel), relief_flow(p2, crack, drel, krel))
+        dp[2 * i] = pressure_rate(p1, v1, n1, beta, pcav, dcav)  # Eq. 9
+        dp[2 * i + 1] = pressure_rate(p2, v2, n2, beta, pcav, dcav)  # Eq. 10
 
 
 @njit(cache=True)
@@ -181,15 +186,9 @@ def spool_rates(xs, u, prm, dxs):
     """dxs (6,) ← d/dt [x_v, ẋ_v] of the normalised second-order spools (Eq. 13)."""
     for i in range(3):
         b = i * NA
-        w = prm[b + I_WV]
-        umax = prm[b + I_UMAX]
-        ui = u[i]
-        if ui > umax:
-            ui = umax
-        elif ui < -umax:
-            ui = -umax
         dxs[i] = xs[3 + i]
-        dxs[3 + i] = w * w * (ui - xs[i]) - 2.0 * prm[b + I_ZV] * w * xs[3 + i]
+        dxs[3 + i] = spool_acceleration(xs[i], xs[3 + i], saturate(u[i], prm[b + I_UMAX]), prm[b + I_WV],
+                                        prm[b + I_ZV])
 
 
 @njit(cache=True)
@@ -197,10 +196,9 @@ def actuator_torques(q, qd, p, prm, tau):
     """tau (3,) ← J_a (A1 P1 − A2 P2 − b ẏ − F_c tanh(ẏ/v_c)) [N·m] (Eq. 5, 8)."""
     for i in range(3):
         b = i * NA
-        y, ja = _position(q[i], prm, b)
+        y, ja = position(q[i], prm, b)
         yd = ja * qd[i]
-        f = prm[b + I_A1] * p[2 * i] - prm[b + I_A2] * p[2 * i + 1]
-        f -= prm[b + I_BV] * yd + prm[b + I_FC] * math.tanh(yd / prm[b + I_VC])
+        f = force(p[2 * i], p[2 * i + 1], prm, b) - friction_force(yd, prm[b + I_BV], prm[b + I_FC], prm[b + I_VC])
         tau[i] = ja * f
 
 

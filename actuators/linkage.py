@@ -17,6 +17,10 @@ Sign: on 0 < q3 < π, L decreases as q3 grows, so **J_a3 < 0**: extending the pi
 positive force F) closes the elbow angle. The torque law τ3 = J_a3 F is the virtual-work dual of
 ẏ = J_a3 q̇3 (τ3 q̇3 = F ẏ), so the signs of force and torque stay consistent. The seed prints
 Eq. 4 without the minus sign (docs/paper-notes.md).
+
+Eq. 3 and Eq. 4 are written once, as the compiled scalar functions :func:`hinge_length` and
+:func:`hinge_jacobian`; the actuator kernel (:mod:`hydroarm.actuators.kernel`), the controllers'
+kernels and :class:`HingeLinkage` (through numpy ufuncs built from them) all call these.
 """
 
 from __future__ import annotations
@@ -26,6 +30,30 @@ from dataclasses import dataclass
 
 import numpy as np
 from hydroarm.actuators import _validate as v
+from hydroarm.actuators._ufunc import ufunc
+from numba import njit
+
+
+@njit(cache=True, inline="always")
+def hinge_length(q3, d1, d2):
+    """Pin-to-pin length L(q3) [m] (Eq. 3, with cos(π − q3) = −cos q3)."""
+    return math.sqrt(d1 * d1 + d2 * d2 + 2.0 * d1 * d2 * math.cos(q3))  # Eq. 3
+
+
+@njit(cache=True, inline="always")
+def hinge_jacobian(q3, d1, d2, length):
+    """J_a3 = dy/dq3 [m/rad] at q3 where the pin-to-pin length is ``length`` (Eq. 4, < 0 on 0 < q3 < π)."""
+    return -d1 * d2 * math.sin(q3) / length  # Eq. 4, sin(π − q3) = sin q3
+
+
+@ufunc
+def _length_ufunc(q3, d1, d2):
+    return hinge_length(q3, d1, d2)
+
+
+@ufunc
+def _jacobian_ufunc(q3, d1, d2):
+    return hinge_jacobian(q3, d1, d2, hinge_length(q3, d1, d2))
 
 
 def _ret(a: np.ndarray):
@@ -61,14 +89,14 @@ class HingeLinkage(v.Replaceable):
                 f"HingeLinkage.covering: need 0 < q3_min < q3_max < π, got "
                 f"{q3_min=!r} [rad], {q3_max=!r} [rad]"
             )
-        d0 = math.sqrt(d1 * d1 + d2 * d2 + 2.0 * d1 * d2 * math.cos(q3_max))
-        return cls(d0=d0, d1=d1, d2=d2)
+        return cls(d0=float(hinge_length(q3_max, d1, d2)), d1=d1, d2=d2)
 
     def length(self, q3):
         """Pin-to-pin length L(q3) = y + d0 [m] (Eq. 3)."""
         q3 = np.asarray(q3, dtype=float)
-        d1, d2 = self.d1, self.d2
-        return _ret(np.sqrt(d1 * d1 + d2 * d2 - 2.0 * d1 * d2 * np.cos(np.pi - q3)))  # Eq. 3
+        if not q3.ndim:  # a float: the scalar law itself (no ufunc to build)
+            return float(hinge_length(float(q3), self.d1, self.d2))
+        return _length_ufunc(q3, self.d1, self.d2)
 
     def position(self, q3):
         """Stroke y(q3) = L(q3) − d0 [m] (Eq. 3)."""
@@ -84,7 +112,10 @@ class HingeLinkage(v.Replaceable):
     def jacobian(self, q3):
         """J_a3 = dy/dq3 [m/rad] (Eq. 4 with its minus sign): < 0 on 0 < q3 < π."""
         q3 = np.asarray(q3, dtype=float)
-        return _ret(-self.d1 * self.d2 * np.sin(np.pi - q3) / np.asarray(self.length(q3)))
+        if not q3.ndim:
+            q, d1, d2 = float(q3), self.d1, self.d2
+            return float(hinge_jacobian(q, d1, d2, hinge_length(q, d1, d2)))
+        return _jacobian_ufunc(q3, self.d1, self.d2)
 
     def jacobian_derivative(self, q3):
         """dJ_a3/dq3 [m/rad²], for controllers that differentiate J_a3 along a trajectory."""

@@ -13,18 +13,45 @@ printed law exactly for |ΔP| ≥ p_t (the transition pressure) and uses an odd 
 g matches sqrt at s = 1 in value, first and second derivative (C²), is odd (a reversed pressure
 drop reverses the flow, as a real orifice does) and strictly increasing, with slope
 45/32 / sqrt(p_t) at zero. Because the printed law is used unchanged above p_t, the regularised
-law equals it to rounding error there (the issue asks for 1e-6 relative above 10 p_t).
+law equals it to rounding error there (to 1e-6 relative above 10 p_t at the least).
+
+The law is written once, as the compiled scalar function :func:`orifice_root` that the valve's
+flow law (:mod:`hydroarm.actuators.servo_valve`), and through it the actuator kernel, call;
+:meth:`Orifice.root` is its numpy ufunc.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
+import math
+
 import numpy as np
 from hydroarm.actuators import _validate as v
+from hydroarm.actuators._ufunc import ufunc
+from numba import njit
 
 #: g'(0): slope of the normalised laminar polynomial at zero pressure drop.
 LAMINAR_SLOPE_COEFF = 45.0 / 32.0
+
+
+@njit(cache=True, inline="always")
+def orifice_root(dp, pt):
+    """Regularised signed square root of the pressure drop ``dp`` [√Pa] for the transition
+    pressure ``pt`` [Pa]: sqrt above p_t, the C² odd quintic below (the Eq. 11–12 factor)."""
+    a = abs(dp)
+    if a >= pt:
+        r = math.sqrt(a)
+    else:
+        s = a / pt
+        s2 = s * s
+        r = math.sqrt(pt) * s * (45.0 - 18.0 * s2 + 5.0 * s2 * s2) * 0.03125  # g(s), 1/32 = 0.03125
+    return r if dp >= 0.0 else -r
+
+
+@ufunc
+def _root_ufunc(dp, pt):
+    return orifice_root(dp, pt)
 
 
 def _ret(a: np.ndarray):
@@ -42,14 +69,7 @@ class Orifice(v.Replaceable):
 
     def root(self, dp):
         """Regularised signed square root of the pressure drop [√Pa] (the Eq. 11–12 factor)."""
-        dp = np.asarray(dp, dtype=float)
-        pt = self.transition_pressure
-        a = np.abs(dp)
-        s = np.minimum(a / pt, 1.0)
-        s2 = s * s
-        laminar = np.sqrt(pt) * s * (45.0 - 18.0 * s2 + 5.0 * s2 * s2) / 32.0
-        r = np.where(a >= pt, np.sqrt(a), laminar)
-        return _ret(np.where(dp < 0.0, -r, r))
+        return _ret(_root_ufunc(np.asarray(dp, dtype=float), self.transition_pressure))
 
     @staticmethod
     def root_printed(dp):

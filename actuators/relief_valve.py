@@ -12,6 +12,8 @@ has a relief valve to the return line with a smooth (C¹) opening:
 K_r is the relief's pressure gain (the flow per Pa once open) and δ the smoothing band. The slope
 never exceeds K_r, so the relief adds at most β K_r / V to the chamber's stiffness; K_r is chosen
 so that this stays inside RK4's stability limit at the dead volume (docs/parameters.md).
+The law is the compiled scalar :func:`relief_flow`, which the actuator kernel calls and
+:meth:`ReliefValve.flow` wraps.
 """
 
 from __future__ import annotations
@@ -20,6 +22,25 @@ from dataclasses import dataclass
 
 import numpy as np
 from hydroarm.actuators import _validate as v
+from hydroarm.actuators._ufunc import ufunc
+from numba import njit
+
+
+@njit(cache=True, inline="always")
+def relief_flow(p, crack, band, gain):
+    """Relief flow out of a chamber at pressure ``p`` [m³/s] (≥ 0), cracking pressure ``crack``
+    [Pa], smoothing band ``band`` [Pa] and gain ``gain`` [m³/(s·Pa)] (module docstring)."""
+    x = p - crack
+    if x <= 0.0:
+        return 0.0
+    if x < band:
+        return gain * x * x / (2.0 * band)
+    return gain * (x - 0.5 * band)
+
+
+@ufunc
+def _relief_ufunc(p, crack, band, gain):
+    return relief_flow(p, crack, band, gain)
 
 
 @dataclass(frozen=True)
@@ -37,8 +58,6 @@ class ReliefValve(v.Replaceable):
 
     def flow(self, pressure):
         """Relief flow out of a chamber at ``pressure`` [m³/s] (≥ 0)."""
-        x = np.asarray(pressure, dtype=float) - self.cracking_pressure
-        d = self.smoothing_band
-        xp = np.maximum(x, 0.0)
-        q = self.gain * np.where(x >= d, x - 0.5 * d, xp * xp / (2.0 * d))
+        q = _relief_ufunc(np.asarray(pressure, dtype=float), self.cracking_pressure, self.smoothing_band,
+                          self.gain)
         return q if q.ndim else float(q)

@@ -20,16 +20,121 @@ and the flow uses sat(x_v) (the spool's travel ends at the same opening the comm
 
 ξ factors for the controller (Eq. 15–16): ξ1 U = Q1 and ξ2 U = Q2 with the printed sqrt; Remark 2's
 floor keeps ξ_i ≥ k_q sqrt(p_floor) > 0.
+
+Each law is written once, as a compiled scalar function: the metering edge each branch opens
+(:func:`drop_1`, :func:`drop_2`), the flows (:func:`flow_1`, Eq. 11; :func:`flow_2`, Eq. 12),
+the ξ factors (:func:`xi_1`, :func:`xi_2`), :func:`saturate` and the spool (:func:`spool_acceleration`,
+Eq. 13). The actuator kernel and the controllers' kernels call them; :class:`ServoValve`'s
+methods are their numpy ufuncs.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
+import math
+
 import numpy as np
 from hydroarm.actuators import _validate as v
-from hydroarm.actuators.orifice import Orifice
+from hydroarm.actuators.orifice import Orifice, orifice_root
 from hydroarm.actuators.supply import Supply
+from hydroarm.actuators._ufunc import ufunc
+from numba import njit
+
+
+@njit(cache=True, inline="always")
+def saturate(u, umax):
+    """u clipped to ±umax [V]."""
+    if u > umax:
+        return umax
+    if u < -umax:
+        return -umax
+    return u
+
+
+@njit(cache=True, inline="always")
+def drop_1(positive, p1, ps, pr):
+    """Pressure drop [Pa] across chamber 1's open metering edge (Eq. 11): Ps − P1 when the
+    opening is ≥ 0 (supply → chamber 1), P1 − Pr otherwise (chamber 1 → return)."""
+    return ps - p1 if positive else p1 - pr
+
+
+@njit(cache=True, inline="always")
+def drop_2(positive, p2, ps, pr):
+    """Pressure drop [Pa] across chamber 2's open metering edge (Eq. 12): P2 − Pr when the
+    opening is ≥ 0 (chamber 2 → return), Ps − P2 otherwise (supply → chamber 2)."""
+    return p2 - pr if positive else ps - p2
+
+
+@njit(cache=True, inline="always")
+def flow_1(x, p1, ps, pr, kq, pt):
+    """Q1 into chamber 1 [m³/s] at the (saturated) opening x [V] (Eq. 11, regularised root)."""
+    return kq * x * orifice_root(drop_1(x >= 0.0, p1, ps, pr), pt)
+
+
+@njit(cache=True, inline="always")
+def flow_2(x, p2, ps, pr, kq, pt):
+    """Q2 out of chamber 2 [m³/s] at the (saturated) opening x [V] (Eq. 12, regularised root)."""
+    return kq * x * orifice_root(drop_2(x >= 0.0, p2, ps, pr), pt)
+
+
+@njit(cache=True, inline="always")
+def xi_1(positive, p1, ps, pr, kq, floor):
+    """ξ1 [m³/(s·V)] of Eq. 15–16 (ξ1 U = Q1, printed sqrt) with Remark 2's floor [Pa]."""
+    return kq * math.sqrt(max(drop_1(positive, p1, ps, pr), floor))
+
+
+@njit(cache=True, inline="always")
+def xi_2(positive, p2, ps, pr, kq, floor):
+    """ξ2 [m³/(s·V)] of Eq. 15–16 (ξ2 U = Q2, printed sqrt) with Remark 2's floor [Pa]."""
+    return kq * math.sqrt(max(drop_2(positive, p2, ps, pr), floor))
+
+
+@njit(cache=True, inline="always")
+def spool_acceleration(x, v, u, w, zeta):
+    """ẍ_v [V/s²] of the normalised spool at opening x [V], rate v [V/s], saturated command u
+    [V], natural frequency w [rad/s] and damping zeta (Eq. 13)."""
+    return w * w * (u - x) - 2.0 * zeta * w * v
+
+
+@ufunc
+def _saturate_ufunc(u, umax):
+    return saturate(u, umax)
+
+
+@ufunc
+def _flow_1_ufunc(x, p1, ps, pr, kq, pt):
+    return flow_1(x, p1, ps, pr, kq, pt)
+
+
+@ufunc
+def _flow_2_ufunc(x, p2, ps, pr, kq, pt):
+    return flow_2(x, p2, ps, pr, kq, pt)
+
+
+@ufunc
+def _xi_1_ufunc(u_sign, p1, ps, pr, kq, floor):
+    return xi_1(u_sign >= 0.0, p1, ps, pr, kq, floor)
+
+
+@ufunc
+def _xi_2_ufunc(u_sign, p2, ps, pr, kq, floor):
+    return xi_2(u_sign >= 0.0, p2, ps, pr, kq, floor)
+
+
+@ufunc
+def _drop_1_ufunc(x, p1, ps, pr):
+    return drop_1(x >= 0.0, p1, ps, pr)
+
+
+@ufunc
+def _drop_2_ufunc(x, p2, ps, pr):
+    return drop_2(x >= 0.0, p2, ps, pr)
+
+
+@ufunc
+def _spool_acceleration_ufunc(x, v, u, w, zeta):
+    return spool_acceleration(x, v, u, w, zeta)
 
 
 def flow_gain_as_printed(flow_gain: float, density: float) -> float:
@@ -85,30 +190,24 @@ class ServoValve(v.Replaceable):
 
     def saturate(self, u):
         """Clip a command or opening to ±max_command [V]."""
-        return _ret(np.clip(np.asarray(u, dtype=float), -self.max_command, self.max_command))
+        return _ret(_saturate_ufunc(np.asarray(u, dtype=float), self.max_command))
 
     def flows(self, x_v, p1, p2, supply: Supply):
         """(Q1 into chamber 1, Q2 out of chamber 2) [m³/s], Eq. 11–12 with the regularised root."""
-        x = np.clip(np.asarray(x_v, dtype=float), -self.max_command, self.max_command)
-        p1 = np.asarray(p1, dtype=float)
-        p2 = np.asarray(p2, dtype=float)
+        x = _saturate_ufunc(np.asarray(x_v, dtype=float), self.max_command)
         ps, pr = supply.supply_pressure, supply.return_pressure
-        root = self.orifice.root
-        pos = x >= 0.0
-        r1 = np.where(pos, root(ps - p1), root(p1 - pr))  # Eq. 11
-        r2 = np.where(pos, root(p2 - pr), root(ps - p2))  # Eq. 12
-        return _ret(self.flow_gain * x * r1), _ret(self.flow_gain * x * r2)
+        kq, pt = self.flow_gain, self.transition_pressure
+        q1 = _flow_1_ufunc(x, np.asarray(p1, dtype=float), ps, pr, kq, pt)  # Eq. 11
+        q2 = _flow_2_ufunc(x, np.asarray(p2, dtype=float), ps, pr, kq, pt)  # Eq. 12
+        return _ret(q1), _ret(q2)
 
     def flows_printed(self, x_v, p1, p2, supply: Supply):
         """Eq. 11–12 exactly as printed (plain sqrt; NaN where its argument is negative)."""
-        x = np.clip(np.asarray(x_v, dtype=float), -self.max_command, self.max_command)
+        x = _saturate_ufunc(np.asarray(x_v, dtype=float), self.max_command)
         ps, pr = supply.supply_pressure, supply.return_pressure
-        pos = x >= 0.0
         with np.errstate(invalid="ignore"):
-            a1 = np.where(pos, ps - np.asarray(p1, float), np.asarray(p1, float) - pr)
-            a2 = np.where(pos, np.asarray(p2, float) - pr, ps - np.asarray(p2, float))
-            q1 = self.flow_gain * x * np.sqrt(a1)
-            q2 = self.flow_gain * x * np.sqrt(a2)
+            q1 = self.flow_gain * x * np.sqrt(_drop_1_ufunc(x, np.asarray(p1, float), ps, pr))
+            q2 = self.flow_gain * x * np.sqrt(_drop_2_ufunc(x, np.asarray(p2, float), ps, pr))
         return _ret(q1), _ret(q2)
 
     def xi(self, p1, p2, u_sign, supply: Supply, floor_pressure: float):
@@ -116,20 +215,16 @@ class ServoValve(v.Replaceable):
 
         ``u_sign`` ≥ 0 selects the supply → chamber 1 branch. ξ_i ≥ k_q sqrt(floor_pressure).
         """
-        pos = np.asarray(u_sign, dtype=float) >= 0.0
-        p1 = np.asarray(p1, dtype=float)
-        p2 = np.asarray(p2, dtype=float)
+        sign = np.asarray(u_sign, dtype=float)
         ps, pr = supply.supply_pressure, supply.return_pressure
-        a1 = np.where(pos, ps - p1, p1 - pr)
-        a2 = np.where(pos, p2 - pr, ps - p2)
-        xi1 = self.flow_gain * np.sqrt(np.maximum(a1, floor_pressure))  # Remark 2
-        xi2 = self.flow_gain * np.sqrt(np.maximum(a2, floor_pressure))
+        floor = float(floor_pressure)
+        xi1 = _xi_1_ufunc(sign, np.asarray(p1, dtype=float), ps, pr, self.flow_gain, floor)  # Remark 2
+        xi2 = _xi_2_ufunc(sign, np.asarray(p2, dtype=float), ps, pr, self.flow_gain, floor)
         return _ret(xi1), _ret(xi2)
 
     def spool_rates(self, x_v, v_v, u):
         """(dx_v/dt, dv_v/dt) of the normalised second-order spool (Eq. 13) [V/s, V/s²]."""
-        w = self.spool_natural_frequency
-        x = np.asarray(x_v, dtype=float)
         vv = np.asarray(v_v, dtype=float)
-        acc = w * w * (np.asarray(self.saturate(u)) - x) - 2.0 * self.spool_damping * w * vv
+        acc = _spool_acceleration_ufunc(np.asarray(x_v, dtype=float), vv, np.asarray(self.saturate(u)),
+                                        self.spool_natural_frequency, self.spool_damping)
         return _ret(np.array(vv, dtype=float)), _ret(acc)

@@ -5,16 +5,22 @@
 batches of 1000 calls timed with ``time.perf_counter``). ``actuators.eval_njit_us`` is the same
 call made from compiled code, as the simulator's numba RK4 step makes it (dispatch overhead gone);
 ``actuators.eval_wrapper_us`` is ``ArmActuators.pressure_derivatives`` (checks and allocation
-included) and ``actuators.eval_reference_us`` the plain-numpy reference, for scale.
+included) and ``actuators.eval_reference_us`` the tests' plain-numpy transcription of the same
+equations (tests/actuators/reference.py), for scale.
 """
 
 from __future__ import annotations
 
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 from hydroarm.actuators import ArmActuators, kernel
 from numba import njit
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # the checkout, for tests/
+from tests.actuators import reference as ref_eq  # noqa: E402
 
 _BATCH = 1000
 _REPEATS = 51
@@ -51,7 +57,7 @@ def run() -> dict:
 
     direct = _median_us(lambda: rates(q, qd, p, u, prm, dp))
     wrapper = _median_us(lambda: acts.pressure_derivatives(q, qd, p, u))
-    reference = _median_us(lambda: acts.pressure_derivatives_reference(q, qd, p, u), batch=50, repeats=11)
+    reference = _median_us(lambda: ref_eq.pressure_derivatives(acts, q, qd, p, u), batch=50, repeats=11)
 
     n = 100_000
     qq = q.copy()

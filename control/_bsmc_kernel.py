@@ -21,33 +21,31 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from hydroarm.actuators.kernel import (
-    G_BETA,
-    G_PR,
-    G_PS,
-    I_A1,
-    I_A2,
-    I_D0,
-    I_D1,
-    I_D2,
-    I_KIND,
-    I_KQ,
-    I_V01,
-    I_V02,
-    I_YMAX,
-    I_YMIN,
-    NA,
-)
+from hydroarm.actuators import kernel as act
+from hydroarm.actuators.base_actuator import actuator_force
+from hydroarm.actuators.servo_valve import xi_1, xi_2
 from numba import njit
 
-G_LAMBDA, G_PHI1, G_K2, G_GAMMA, G_ETA2, G_PHI2 = range(6)
-N_GAINS = 6
-S_DT, S_CF, S_UMAX, S_FLOOR, S_CORRECTED = range(5)
-N_SCAL = 5
-X_PREV, X_DX3D, X_UPS, X_FIRST = range(4)
-N_STATE = 4
-O_U, O_S1, O_S2, O_X3D, O_SAT, O_X3, O_JA, O_DX3D = range(8)
-N_OUT = 8
+from hydroarm._layout import layout
+
+#: Rows of ``gains`` (each row one value per joint).
+GAINS = layout(("LAMBDA", 1), ("PHI1", 1), ("K2", 1), ("GAMMA", 1), ("ETA2", 1), ("PHI2", 1))
+#: Entries of ``scal``.
+SCAL = layout(("DT", 1), ("CF", 1), ("UMAX", 1), ("FLOOR", 1), ("CORRECTED", 1))
+#: Rows of ``state``.
+STATE = layout(("PREV", 1), ("DX3D", 1), ("UPS", 1), ("FIRST", 1))
+#: Rows of ``out``.
+OUT = layout(("U", 1), ("S1", 1), ("S2", 1), ("X3D", 1), ("SAT", 1), ("X3", 1), ("JA", 1), ("DX3D", 1))
+G_LAMBDA, G_PHI1, G_K2 = GAINS["LAMBDA"], GAINS["PHI1"], GAINS["K2"]
+G_GAMMA, G_ETA2, G_PHI2 = GAINS["GAMMA"], GAINS["ETA2"], GAINS["PHI2"]
+N_GAINS = GAINS.size
+S_DT, S_CF, S_UMAX, S_FLOOR, S_CORRECTED = SCAL["DT"], SCAL["CF"], SCAL["UMAX"], SCAL["FLOOR"], SCAL["CORRECTED"]
+N_SCAL = SCAL.size
+X_PREV, X_DX3D, X_UPS, X_FIRST = STATE["PREV"], STATE["DX3D"], STATE["UPS"], STATE["FIRST"]
+N_STATE = STATE.size
+O_U, O_S1, O_S2, O_X3D = OUT["U"], OUT["S1"], OUT["S2"], OUT["X3D"]
+O_SAT, O_X3, O_JA, O_DX3D = OUT["SAT"], OUT["X3"], OUT["JA"], OUT["DX3D"]
+N_OUT = OUT.size
 
 OK, BAD_INPUT, BAD_OUTPUT = 0, 1, 2
 
@@ -66,38 +64,24 @@ def _sat(s, phi):
 
 
 @njit(cache=True, inline="always")
-def _position(qi, prm, b):
-    """(y, J_a) of actuator block b (Eq. 3–4, 6), as hydroarm.actuators.kernel."""
-    if prm[b + I_KIND] == 0.0:
-        return qi, 1.0
-    d1 = prm[b + I_D1]
-    d2 = prm[b + I_D2]
-    L = math.sqrt(d1 * d1 + d2 * d2 + 2.0 * d1 * d2 * math.cos(qi))
-    return L - prm[b + I_D0], -d1 * d2 * math.sin(qi) / L
-
-
-@njit(cache=True, inline="always")
 def _terms(i, qi, p1, p2, prm, floor):
     """(x3, F1, F2 for U >= 0, F2 for U < 0, J_a) of actuator i (Eq. 15–16, Remark 2)."""
-    b = i * NA
-    y, ja = _position(qi, prm, b)
-    a1 = prm[b + I_A1]
-    a2 = prm[b + I_A2]
-    w1 = y - prm[b + I_YMIN]
-    w2 = prm[b + I_YMAX] - y
-    v1 = prm[b + I_V01] + a1 * (w1 if w1 > 0.0 else 0.0)
-    v2 = prm[b + I_V02] + a2 * (w2 if w2 > 0.0 else 0.0)
-    beta = prm[G_BETA]
+    b = i * act.NA
+    y, ja = act.position(qi, prm, b)
+    a1 = prm[b + act.I_A1]
+    a2 = prm[b + act.I_A2]
+    v1, v2 = act.volumes(y, prm, b)
+    beta = prm[act.G_BETA]
     k1 = beta * a1 / v1  # κ1 = β A1 / V1
     k2 = beta * a2 / v2  # κ2 = β A2 / V2
-    x3 = a1 * p1 - a2 * p2
+    x3 = actuator_force(a1, p1, a2, p2)
     f1 = -(k1 * a1 + k2 * a2) * ja  # Eq. 16
-    ps = prm[G_PS]
-    pr = prm[G_PR]
-    kq = prm[b + I_KQ]
+    ps = prm[act.G_PS]
+    pr = prm[act.G_PR]
+    kq = prm[b + act.I_KQ]
     # Eq. 16 with ξ_i ≥ k_q sqrt(floor) (Remark 2); branch U ≥ 0: supply → chamber 1
-    f2p = k1 * kq * math.sqrt(max(ps - p1, floor)) + k2 * kq * math.sqrt(max(p2 - pr, floor))
-    f2n = k1 * kq * math.sqrt(max(p1 - pr, floor)) + k2 * kq * math.sqrt(max(ps - p2, floor))
+    f2p = k1 * xi_1(True, p1, ps, pr, kq, floor) + k2 * xi_2(True, p2, ps, pr, kq, floor)
+    f2n = k1 * xi_1(False, p1, ps, pr, kq, floor) + k2 * xi_2(False, p2, ps, pr, kq, floor)
     return x3, f1, f2p, f2n, ja
 
 
@@ -116,9 +100,9 @@ def actuator_terms(q, p, prm, floor, u_sign, out):
 def joint_torques(q, p, prm, tau):
     """tau (3,) ← J_a (A1 P1 − A2 P2): the joint torque the controller infers from pressures."""
     for i in range(3):
-        b = i * NA
-        _, ja = _position(q[i], prm, b)
-        tau[i] = ja * (prm[b + I_A1] * p[2 * i] - prm[b + I_A2] * p[2 * i + 1])
+        b = i * act.NA
+        _, ja = act.position(q[i], prm, b)
+        tau[i] = ja * act.force(p[2 * i], p[2 * i + 1], prm, b)
 
 
 @njit(cache=True)

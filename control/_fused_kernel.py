@@ -28,6 +28,8 @@ from __future__ import annotations
 import numpy as np
 from hydroarm.control._bsmc_kernel import (
     BAD_INPUT,
+    N_OUT,
+    N_STATE,
     O_S1,
     O_S2,
     O_SAT,
@@ -45,16 +47,24 @@ from hydroarm.control.interface import RECORD_ROWS
 from hydroarm.control.observer import _step_corrected
 from numba import njit
 
+from hydroarm._layout import layout
+
 R_U, R_S1, R_S2, R_X3D, R_K1, R_KM, R_DHAT, R_SAT = (RECORD_ROWS.index(name) for name in (
     "u", "s1", "s2", "x3d", "K1", "Km", "d_hat", "saturated"))
 N_REC = len(RECORD_ROWS)
-B_DHAT, B_QD, B_N, B_TAU, B_M, B_FLAG = 0, 1, 2, 3, 4, 7
-N_OBS = 8
+#: Rows of the observer block ``obs``.
+OBS = layout(("DHAT", 1), ("QD", 1), ("N", 1), ("TAU", 1), ("M", 3), ("FLAG", 1))
+B_DHAT, B_QD, B_N, B_TAU, B_M, B_FLAG = OBS["DHAT"], OBS["QD"], OBS["N"], OBS["TAU"], OBS["M"], OBS["FLAG"]
+N_OBS = OBS.size
 BAD_OBSERVER = 3
-W_STATE, W_OUT, W_REC, W_OBS = 0, 4, 12, 20
-N_WORK = 28
-C_ETA_RATIO, C_FF, C_ALPHA, C_EXACT = range(4)
-N_CFG = 4
+#: Row blocks of ``work``: the BSMC state and outputs, the record, the observer.
+WORK = layout(("STATE", N_STATE), ("OUT", N_OUT), ("REC", N_REC), ("OBS", N_OBS))
+W_STATE, W_OUT, W_REC, W_OBS = WORK["STATE"], WORK["OUT"], WORK["REC"], WORK["OBS"]
+N_WORK = WORK.size
+#: Entries of ``cfg``.
+CFG = layout(("ETA_RATIO", 1), ("FF", 1), ("ALPHA", 1), ("EXACT", 1))
+C_ETA_RATIO, C_FF, C_ALPHA, C_EXACT = CFG["ETA_RATIO"], CFG["FF"], CFG["ALPHA"], CFG["EXACT"]
+N_CFG = CFG.size
 
 
 @njit(cache=True)
@@ -78,7 +88,7 @@ def _record(out, K1, Km, d_hat, rec):
 @njit(cache=True)
 def bsmc_record_step(q, qd, p, q_d, qd_d, qdd_d, M, C, G, K1, eta, gains, scal, prm, work):
     """BSMC with fixed gains: :func:`bsmc_step`, then the record (Km = d̂ = 0)."""
-    state, out, rec = work[W_STATE:W_OUT], work[W_OUT:W_REC], work[W_REC:W_OBS]
+    state, out, rec = work[W_STATE:W_STATE + N_STATE], work[W_OUT:W_OUT + N_OUT], work[W_REC:W_REC + N_REC]
     z = np.zeros(3)
     status = bsmc_step(q, qd, p, q_d, qd_d, qdd_d, M, C, G, K1, eta, z, gains, scal, prm, state, out)
     if status == OK:
@@ -92,7 +102,7 @@ def fbsmc_step(q, qd, p, q_d, qd_d, qdd_d, M, C, G, fa, ha, cfg, gains, scal, pr
     (Eq. 17–29)."""
     if not _finite_inputs(q, qd, p, q_d, qd_d, qdd_d):
         return BAD_INPUT
-    state, out, rec = work[W_STATE:W_OUT], work[W_OUT:W_REC], work[W_REC:W_OBS]
+    state, out, rec = work[W_STATE:W_STATE + N_STATE], work[W_OUT:W_OUT + N_OUT], work[W_REC:W_REC + N_REC]
     K1 = fls_eval(q - q_d, qd - qd_d, fa, ha)
     z = np.zeros(3)
     status = bsmc_step(q, qd, p, q_d, qd_d, qdd_d, M, C, G, K1, cfg[C_ETA_RATIO] * K1, z, gains, scal, prm, state, out)
@@ -109,7 +119,8 @@ def afbsmc_step(q, qd, p, q_d, qd_d, qdd_d, M, C, G,
     then BSMC. ``fa, ha``: FLS 1 packed (:func:`pack_fls`), ``fb, hb``: FLS 2. The observer's state in ``obs`` changes only when the whole sample succeeds."""
     if not _finite_inputs(q, qd, p, q_d, qd_d, qdd_d):
         return BAD_INPUT
-    state, out, rec, obs = work[W_STATE:W_OUT], work[W_OUT:W_REC], work[W_REC:W_OBS], work[W_OBS:N_WORK]
+    state, out, rec = work[W_STATE:W_STATE + N_STATE], work[W_OUT:W_OUT + N_OUT], work[W_REC:W_REC + N_REC]
+    obs = work[W_OBS:W_OBS + N_OBS]
     K1 = fls_eval(q - q_d, qd - qd_d, fa, ha)
     Ms = np.empty((3, 3))
     n = np.empty(3)

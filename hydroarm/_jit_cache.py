@@ -8,8 +8,12 @@ actuator kernels, the controllers' fused step calls the fuzzy, observer and law 
 after an edit of, say, ``hydroarm/sim/_rigid.py`` the RK4 step would silently keep the old
 dynamics from the cache. :func:`configure` therefore points numba's cache at
 ``<user cache>/hydroarm/numba/<digest>``, the digest being that of every file in
-:data:`KERNEL_FILES`: any edit to any kernel gives a fresh folder, and nothing stale is reused
-(tests/test_jit_cache.py checks that the list holds every module that compiles with numba).
+:data:`KERNEL_FILES` and :data:`CONSTANT_FILES`: any edit to any kernel gives a fresh folder, and
+nothing stale is reused (tests/test_jit_cache.py checks that the list holds every module that
+compiles with numba). The component modules of ``hydroarm.actuators`` hold the compiled scalar
+laws (Eq. 3–13) the kernels inline, so they are kernel files too; :data:`CONSTANT_FILES` are
+modules that compile nothing but whose values the kernels freeze in as constants (the array
+layouts of :mod:`hydroarm._layout`, the record rows of :mod:`hydroarm.control.interface`).
 
 A ``NUMBA_CACHE_DIR`` set by the user wins. The folder also keeps compiled code out of the
 source tree and works for a read-only install.
@@ -26,7 +30,15 @@ __all__ = ["KERNEL_FILES", "cache_dir", "configure"]
 
 #: The modules that compile with numba.
 KERNEL_FILES: tuple[str, ...] = (
+    "hydroarm.actuators.base_actuator",
+    "hydroarm.actuators.chamber",
+    "hydroarm.actuators.fluid",
+    "hydroarm.actuators.friction",
     "hydroarm.actuators.kernel",
+    "hydroarm.actuators.linkage",
+    "hydroarm.actuators.orifice",
+    "hydroarm.actuators.relief_valve",
+    "hydroarm.actuators.servo_valve",
     "hydroarm.control._bsmc_kernel",
     "hydroarm.control._fused_kernel",
     "hydroarm.control._fuzzy_kernel",
@@ -35,14 +47,20 @@ KERNEL_FILES: tuple[str, ...] = (
     "hydroarm.sim._rk4",
 )
 
+#: Modules that compile nothing but whose values the kernels compile in as constants.
+CONSTANT_FILES: tuple[str, ...] = (
+    "hydroarm._layout",
+    "hydroarm.control.interface",
+)
 
-def kernel_paths() -> list[Path]:
-    """The source files of :data:`KERNEL_FILES`, found without importing them (importing one
-    would compile its kernels before the cache folder is set)."""
+
+def kernel_paths(names: tuple[str, ...] = KERNEL_FILES) -> list[Path]:
+    """The source files of ``names`` (default :data:`KERNEL_FILES`), found without importing them
+    (importing one would compile its kernels before the cache folder is set)."""
     import importlib.util
 
     out = []
-    for name in KERNEL_FILES:
+    for name in names:
         package, module = name.rsplit(".", 1)
         spec = importlib.util.find_spec(package)  # imports only the parents of `package`
         if spec is None or not spec.submodule_search_locations:
@@ -57,7 +75,7 @@ def kernel_paths() -> list[Path]:
 def digest() -> str:
     """A short digest of the kernels' source (and of the Python version numba compiles for)."""
     h = hashlib.sha256(f"{sys.version_info[:2]}".encode())
-    for path in kernel_paths():
+    for path in kernel_paths(KERNEL_FILES + CONSTANT_FILES):
         h.update(path.name.encode())
         h.update(path.read_bytes())
     return h.hexdigest()[:16]

@@ -36,11 +36,11 @@ def test_every_module_that_compiles_with_numba_is_in_the_key():
 
 def test_an_edit_of_any_kernel_gives_another_folder(tmp_path, monkeypatch):
     copies = []
-    for path in _jit_cache.kernel_paths():
+    for path in _jit_cache.kernel_paths(_jit_cache.KERNEL_FILES + _jit_cache.CONSTANT_FILES):
         c = tmp_path / f"{len(copies)}_{path.name}"
         c.write_bytes(path.read_bytes())
         copies.append(c)
-    monkeypatch.setattr(_jit_cache, "kernel_paths", lambda: copies)
+    monkeypatch.setattr(_jit_cache, "kernel_paths", lambda names=None: copies)
     before = _jit_cache.digest()
     assert _jit_cache.digest() == before  # deterministic
     for c in copies:

@@ -12,7 +12,8 @@ It is tested against ``pin.aba``, ``pin.crba`` and ``pin.rnea`` at random states
 
 Layout of ``body`` (float64): joint i (0, 1, 2) at ``i*NB``: R of its placement (9, row-major),
 translation p (3), unit axis (3), mass (1), centre of mass (3), inertia about the COM
-(xx, xy, xz, yy, yz, zz); then gravity (3) at ``3*NB``.
+(xx, xy, xz, yy, yz, zz); then gravity (3) at ``3*NB`` (declared once as :data:`JOINT` and
+:data:`TAIL`, the scratch memory as :data:`WORKSPACE`).
 """
 
 from __future__ import annotations
@@ -22,8 +23,23 @@ import math
 import numpy as np
 from numba import njit
 
-NB = 25
-N_BODY = 3 * NB + 3
+from hydroarm._layout import layout
+
+#: One joint's block of ``body``.
+JOINT = layout(("R", 9), ("P", 3), ("AXIS", 3), ("MASS", 1), ("COM", 3), ("INERTIA", 6))
+NB = JOINT.size
+B_R, B_P, B_AXIS, B_MASS = JOINT["R"], JOINT["P"], JOINT["AXIS"], JOINT["MASS"]
+B_COM, B_INERTIA = JOINT["COM"], JOINT["INERTIA"]
+#: After the three joints' blocks: gravity.
+TAIL = layout(("GRAVITY", 3), base=3 * NB)
+G_GRAVITY = TAIL["GRAVITY"]
+N_BODY = TAIL.end
+#: Scratch memory of :func:`forward_dynamics_ws`: rotations, spatial forces, M, C q̇ + G, one
+#: column of M and zeros.
+WORKSPACE = layout(("RS", 27), ("F", 18), ("M", 9), ("NLE", 3), ("COL", 3), ("ZERO", 3))
+WS_RS, WS_F, WS_M, WS_NLE = WORKSPACE["RS"], WORKSPACE["F"], WORKSPACE["M"], WORKSPACE["NLE"]
+WS_COL, WS_ZERO = WORKSPACE["COL"], WORKSPACE["ZERO"]
+N_WS = WORKSPACE.size
 
 
 def pack_model(model) -> np.ndarray:
@@ -45,13 +61,13 @@ def pack_model(model) -> np.ndarray:
         inert = model.inertias[i + 1]
         I = inert.inertia
         b = i * NB
-        out[b:b + 9] = pl.rotation.reshape(-1)
-        out[b + 9:b + 12] = pl.translation
-        out[b + 12:b + 15] = axis / np.linalg.norm(axis)
-        out[b + 15] = inert.mass
-        out[b + 16:b + 19] = inert.lever
-        out[b + 19:b + 25] = [I[0, 0], I[0, 1], I[0, 2], I[1, 1], I[1, 2], I[2, 2]]
-    out[3 * NB:3 * NB + 3] = model.gravity.linear
+        out[b + B_R:b + B_R + 9] = pl.rotation.reshape(-1)
+        out[b + B_P:b + B_P + 3] = pl.translation
+        out[b + B_AXIS:b + B_AXIS + 3] = axis / np.linalg.norm(axis)
+        out[b + B_MASS] = inert.mass
+        out[b + B_COM:b + B_COM + 3] = inert.lever
+        out[b + B_INERTIA:b + B_INERTIA + 6] = [I[0, 0], I[0, 1], I[0, 2], I[1, 1], I[1, 2], I[2, 2]]
+    out[G_GRAVITY:G_GRAVITY + 3] = model.gravity.linear
     return out
 
 
@@ -65,7 +81,7 @@ def _force_to_parent(body, i, Rs, f):
     """f[i − 1] += body i's spatial force f[i] expressed in its parent's frame (backward pass)."""
     b = i * NB
     R = Rs[i]
-    p0, p1, p2 = body[b + 9], body[b + 10], body[b + 11]
+    p0, p1, p2 = body[b + B_P], body[b + B_P + 1], body[b + B_P + 2]
     r0 = R[0, 0] * f[i, 0] + R[0, 1] * f[i, 1] + R[0, 2] * f[i, 2]
     r1 = R[1, 0] * f[i, 0] + R[1, 1] * f[i, 1] + R[1, 2] * f[i, 2]
     r2 = R[2, 0] * f[i, 0] + R[2, 1] * f[i, 1] + R[2, 2] * f[i, 2]
@@ -90,7 +106,7 @@ def rnea(body, q, v, a, gravity, tau):
 @njit(cache=True)
 def _rnea(body, q, v, a, gravity, tau, Rs, f):
     """:func:`rnea` with its workspace passed in: Rs (3, 3, 3) rotations, f (3, 6) forces."""
-    g = 3 * NB
+    g = G_GRAVITY
     w0 = w1 = w2 = 0.0  # parent angular velocity
     l0 = l1 = l2 = 0.0  # parent linear velocity
     dw0 = dw1 = dw2 = 0.0
@@ -100,7 +116,7 @@ def _rnea(body, q, v, a, gravity, tau, Rs, f):
         dl0 = dl1 = dl2 = 0.0
     for i in range(3):
         b = i * NB
-        ax0, ax1, ax2 = body[b + 12], body[b + 13], body[b + 14]
+        ax0, ax1, ax2 = body[b + B_AXIS], body[b + B_AXIS + 1], body[b + B_AXIS + 2]
         # rotation about the axis by q_i (Rodrigues), then R = R_place · R_joint
         c, s = math.cos(q[i]), math.sin(q[i])
         t = 1.0 - c
@@ -114,12 +130,12 @@ def _rnea(body, q, v, a, gravity, tau, Rs, f):
         J21 = t * ax1 * ax2 + s * ax0
         J22 = c + t * ax2 * ax2
         for r in range(3):
-            P0, P1, P2 = body[b + 3 * r], body[b + 3 * r + 1], body[b + 3 * r + 2]
+            P0, P1, P2 = body[b + B_R + 3 * r], body[b + B_R + 3 * r + 1], body[b + B_R + 3 * r + 2]
             Rs[i, r, 0] = P0 * J00 + P1 * J10 + P2 * J20
             Rs[i, r, 1] = P0 * J01 + P1 * J11 + P2 * J21
             Rs[i, r, 2] = P0 * J02 + P1 * J12 + P2 * J22
         R = Rs[i]
-        p0, p1, p2 = body[b + 9], body[b + 10], body[b + 11]
+        p0, p1, p2 = body[b + B_P], body[b + B_P + 1], body[b + B_P + 2]
         # parent motion moved to this joint's origin, expressed in the child frame (Rᵀ)
         x0, x1, x2 = _cross(w0, w1, w2, p0, p1, p2)
         u0, u1, u2 = l0 + x0, l1 + x1, l2 + x2
@@ -147,9 +163,10 @@ def _rnea(body, q, v, a, gravity, tau, Rs, f):
         c0, c1, c2 = _cross(l0, l1, l2, sw0, sw1, sw2)
         dl0, dl1, dl2 = ndl0 + c0, ndl1 + c1, ndl2 + c2
         # f = I a + v ×* (I v); I (lin, ang) = (m (lin − c×ang), Ic ang + m c × (lin − c×ang))
-        m = body[b + 15]
-        cx, cy, cz = body[b + 16], body[b + 17], body[b + 18]
-        Ixx, Ixy, Ixz, Iyy, Iyz, Izz = body[b + 19], body[b + 20], body[b + 21], body[b + 22], body[b + 23], body[b + 24]
+        m = body[b + B_MASS]
+        cx, cy, cz = body[b + B_COM], body[b + B_COM + 1], body[b + B_COM + 2]
+        n = b + B_INERTIA
+        Ixx, Ixy, Ixz, Iyy, Iyz, Izz = body[n], body[n + 1], body[n + 2], body[n + 3], body[n + 4], body[n + 5]
         k0, k1, k2 = _cross(cx, cy, cz, dw0, dw1, dw2)
         fa0, fa1, fa2 = m * (dl0 - k0), m * (dl1 - k1), m * (dl2 - k2)
         k0, k1, k2 = _cross(cx, cy, cz, fa0, fa1, fa2)
@@ -169,14 +186,14 @@ def _rnea(body, q, v, a, gravity, tau, Rs, f):
         f[i, 3], f[i, 4], f[i, 5] = fb0 + k0 + j0, fb1 + k1 + j1, fb2 + k2 + j2
     for i in range(2, -1, -1):
         b = i * NB
-        tau[i] = body[b + 12] * f[i, 3] + body[b + 13] * f[i, 4] + body[b + 14] * f[i, 5]
+        tau[i] = body[b + B_AXIS] * f[i, 3] + body[b + B_AXIS + 1] * f[i, 4] + body[b + B_AXIS + 2] * f[i, 5]
         if i > 0:
             _force_to_parent(body, i, Rs, f)
 
 
 def workspace() -> np.ndarray:
     """Scratch memory for :func:`forward_dynamics_ws` (allocate once, reuse)."""
-    return np.zeros(27 + 18 + 9 + 12)
+    return np.zeros(N_WS)
 
 
 @njit(cache=True)
@@ -192,10 +209,10 @@ def _mass_column(body, j, Rs, col, f):
                 f[i, k] = 0.0
             continue
         b = i * NB
-        ax0, ax1, ax2 = body[b + 12], body[b + 13], body[b + 14]
+        ax0, ax1, ax2 = body[b + B_AXIS], body[b + B_AXIS + 1], body[b + B_AXIS + 2]
         if i > j:
             R = Rs[i]
-            p0, p1, p2 = body[b + 9], body[b + 10], body[b + 11]
+            p0, p1, p2 = body[b + B_P], body[b + B_P + 1], body[b + B_P + 2]
             y0, y1, y2 = _cross(dw0, dw1, dw2, p0, p1, p2)
             e0, e1, e2 = dl0 + y0, dl1 + y1, dl2 + y2
             ndw0 = R[0, 0] * dw0 + R[1, 0] * dw1 + R[2, 0] * dw2
@@ -207,9 +224,10 @@ def _mass_column(body, j, Rs, col, f):
             dw0, dw1, dw2 = ndw0, ndw1, ndw2
         else:  # i == j: the unit acceleration of this joint
             dw0, dw1, dw2 = ax0, ax1, ax2
-        m = body[b + 15]
-        cx, cy, cz = body[b + 16], body[b + 17], body[b + 18]
-        Ixx, Ixy, Ixz, Iyy, Iyz, Izz = body[b + 19], body[b + 20], body[b + 21], body[b + 22], body[b + 23], body[b + 24]
+        m = body[b + B_MASS]
+        cx, cy, cz = body[b + B_COM], body[b + B_COM + 1], body[b + B_COM + 2]
+        n = b + B_INERTIA
+        Ixx, Ixy, Ixz, Iyy, Iyz, Izz = body[n], body[n + 1], body[n + 2], body[n + 3], body[n + 4], body[n + 5]
         k0, k1, k2 = _cross(cx, cy, cz, dw0, dw1, dw2)
         fa0, fa1, fa2 = m * (dl0 - k0), m * (dl1 - k1), m * (dl2 - k2)
         k0, k1, k2 = _cross(cx, cy, cz, fa0, fa1, fa2)
@@ -219,7 +237,7 @@ def _mass_column(body, j, Rs, col, f):
         f[i, 5] = Ixz * dw0 + Iyz * dw1 + Izz * dw2 + k2
     for i in range(2, -1, -1):
         b = i * NB
-        col[i] = body[b + 12] * f[i, 3] + body[b + 13] * f[i, 4] + body[b + 14] * f[i, 5]
+        col[i] = body[b + B_AXIS] * f[i, 3] + body[b + B_AXIS + 1] * f[i, 4] + body[b + B_AXIS + 2] * f[i, 5]
         if i > 0:
             _force_to_parent(body, i, Rs, f)
 
@@ -227,19 +245,18 @@ def _mass_column(body, j, Rs, col, f):
 @njit(cache=True)
 def forward_dynamics(body, q, v, tau, qdd):
     """qdd (3,) ← M⁻¹ (τ − C q̇ − G): RNEA for C q̇ + G, :func:`_mass_column` for M."""
-    forward_dynamics_ws(body, q, v, tau, qdd, np.zeros(27 + 18 + 9 + 12))
+    forward_dynamics_ws(body, q, v, tau, qdd, np.zeros(N_WS))
 
 
 @njit(cache=True)
 def forward_dynamics_ws(body, q, v, tau, qdd, ws):
     """:func:`forward_dynamics` with its scratch memory ``ws`` (:func:`workspace`) passed in."""
-    Rs = ws[0:27].reshape((3, 3, 3))
-    f = ws[27:45].reshape((3, 6))
-    M = ws[45:54].reshape((3, 3))
-    nle = ws[54:57]
-    col = ws[57:60]
-    e = ws[60:63]
-    zero = ws[63:66]
+    Rs = ws[WS_RS:WS_RS + 27].reshape((3, 3, 3))
+    f = ws[WS_F:WS_F + 18].reshape((3, 6))
+    M = ws[WS_M:WS_M + 9].reshape((3, 3))
+    nle = ws[WS_NLE:WS_NLE + 3]
+    col = ws[WS_COL:WS_COL + 3]
+    zero = ws[WS_ZERO:WS_ZERO + 3]
     zero[:] = 0.0
     _rnea(body, q, v, zero, True, nle, Rs, f)  # also leaves the rotations of q in Rs
     for j in range(3):

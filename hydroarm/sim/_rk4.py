@@ -1,16 +1,10 @@
 """Compiled pieces of the plant's classic RK4 step (the simulator's hot path).
 
-Two paths, tested against each other (tests/sim/test_integration.py):
-
-- ``dynamics="compiled"`` (default): :func:`rk4_steps` runs all the substeps of a control period
-  in one numba call, the rigid-body acceleration from :mod:`hydroarm.sim._rigid` (RNEA in numba,
-  itself tested against ``pin.aba``);
-- ``dynamics="pinocchio"``: one RK4 step is 4 × (``pin.aba`` + one call of :func:`advance`), which
-  takes the stage's acceleration, accumulates the RK4 slope, forms the next stage state and
-  evaluates there, in the same call, the actuator torques and the hydraulic derivatives.
-
-Both evaluate the actuators with :mod:`hydroarm.actuators.kernel`. State layout
-``x = [q(3), q̇(3), p(6), x_spool(0 or 6)]``.
+:func:`rk4_steps` runs all the substeps of a control period in one numba call, the rigid-body
+acceleration from :mod:`hydroarm.sim._rigid` (RNEA in numba, itself tested against ``pin.aba``)
+and the actuators from :mod:`hydroarm.actuators.kernel`. It is tested against a plant that takes
+``pin.aba`` at every stage (tests/sim/pinocchio_plant.py) and against ``solve_ivp``
+(tests/sim/test_integration.py). State layout ``x = [q(3), q̇(3), p(6), x_spool(0 or 6)]``.
 
 Per logged sample, :func:`sample_terms` gives the joint torque, the actuator forces and the true
 load torque of Eq. 2 in one call, and :func:`state_within` the simulator's divergence check.
@@ -23,8 +17,8 @@ import math
 import numpy as np
 from numba import njit
 
-from hydroarm.actuators.kernel import I_A1, I_A2, NA, actuator_positions, actuator_torques, pressure_rates, spool_rates
-from hydroarm.sim._rigid import forward_dynamics_ws, rnea
+from hydroarm.actuators.kernel import NA, actuator_positions, actuator_torques, force, pressure_rates, spool_rates
+from hydroarm.sim._rigid import N_WS, forward_dynamics_ws, rnea
 
 
 @njit(cache=True)
@@ -54,43 +48,6 @@ def evaluate(xs, u, prm, fric, spool, qs, vs, tau, dh):
 
 
 @njit(cache=True)
-def begin(x0, xs, u, prm, fric, spool, qs, vs, tau, dh):
-    """Start a step at x0: xs ← x0 and evaluate there."""
-    for j in range(x0.size):
-        xs[j] = x0[j]
-    evaluate(xs, u, prm, fric, spool, qs, vs, tau, dh)
-
-
-@njit(cache=True)
-def advance(s, x0, xs, a, dh, acc, k, dt, u, prm, fric, spool, qs, vs, tau):
-    """Finish RK4 stage ``s`` (0..3) given its acceleration ``a``; after stage 3, x0 ← x(t + dt)
-    and the next step's first stage is evaluated (valid while u is unchanged)."""
-    n = x0.size
-    for j in range(3):
-        k[j] = xs[3 + j]
-        k[3 + j] = a[j]
-    for j in range(6, n):
-        k[j] = dh[j - 6]
-    w = 1.0 if (s == 0 or s == 3) else 2.0
-    if s == 0:
-        for j in range(n):
-            acc[j] = k[j]
-    else:
-        for j in range(n):
-            acc[j] += w * k[j]
-    if s < 3:
-        c = 0.5 * dt if s < 2 else dt
-        for j in range(n):
-            xs[j] = x0[j] + c * k[j]
-    else:
-        h6 = dt / 6.0
-        for j in range(n):
-            x0[j] += h6 * acc[j]
-            xs[j] = x0[j]
-    evaluate(xs, u, prm, fric, spool, qs, vs, tau, dh)
-
-
-@njit(cache=True)
 def derivative(x, u, prm, fric, spool, body, dx, qs, vs, tau, dh, qdd, ws):
     """dx ← ẋ at x with the compiled rigid-body dynamics (hydroarm.sim._rigid)."""
     evaluate(x, u, prm, fric, spool, qs, vs, tau, dh)
@@ -116,7 +73,7 @@ def rk4_steps(x, u, dt, n, prm, fric, spool, body):
     tau = np.empty(3)
     qdd = np.empty(3)
     dh = np.empty(m - 6)
-    ws = np.zeros(66)
+    ws = np.zeros(N_WS)
     h2 = 0.5 * dt
     h6 = dt / 6.0
     for _ in range(n):
@@ -145,15 +102,14 @@ def sample_terms(x, prm, fric, spool, body, nominal, out):
     dh = np.empty(x.size - 6)
     evaluate(x, np.zeros(3), prm, fric, spool, qs, vs, tau, dh)
     qdd = np.empty(3)
-    forward_dynamics_ws(body, qs, vs, tau, qdd, np.zeros(66))
+    forward_dynamics_ws(body, qs, vs, tau, qdd, np.zeros(N_WS))
     y = np.empty(3)
     ja = np.empty(3)
     actuator_positions(qs, prm, y, ja)
     tau_nom = np.empty(3)
     rnea(nominal, qs, vs, qdd, True, tau_nom)
     for i in range(3):
-        b = i * NA
-        x3 = prm[b + I_A1] * x[6 + 2 * i] - prm[b + I_A2] * x[7 + 2 * i]
+        x3 = force(x[6 + 2 * i], x[7 + 2 * i], prm, i * NA)
         out[0, i] = tau[i]
         out[1, i] = x3
         out[2, i] = tau_nom[i] - ja[i] * x3

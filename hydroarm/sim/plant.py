@@ -28,13 +28,9 @@ class Plant:
     :class:`hydroarm.actuators.ArmActuators`; ``joint_friction`` extra viscous friction
     [N·m·s/rad]. The joint limits of the arm are mechanical end stops (stiff spring + damper)."""
 
-    def __init__(self, arm, actuators, joint_friction=(0.0, 0.0, 0.0), stops: bool = True,
-                 dynamics: str = "compiled") -> None:
-        if dynamics not in ("compiled", "pinocchio"):
-            raise ValueError(f"dynamics must be 'compiled' or 'pinocchio', got {dynamics!r}")
+    def __init__(self, arm, actuators, joint_friction=(0.0, 0.0, 0.0), stops: bool = True) -> None:
         self.arm = arm
-        self.dynamics = dynamics
-        self.body = _rigid.pack_model(arm.model) if dynamics == "compiled" else None
+        self.body = _rigid.pack_model(arm.model)
         self._body_payload = arm.payload_kg
         self.actuators = actuators
         self.prm = np.ascontiguousarray(actuators.packed_params, dtype=np.float64)
@@ -42,22 +38,12 @@ class Plant:
         self.fric = np.concatenate([np.asarray(joint_friction, float), arm.lower_limits, arm.upper_limits, [k, c]])
         self.spool = actuators.n_spool_states > 0
         self.n = 12 + actuators.n_spool_states
-        self._xs = np.zeros(self.n)
-        self._acc = np.zeros(self.n)
-        self._k = np.zeros(self.n)
-        self._dh = np.zeros(self.n - 6)
-        self._qs = np.zeros(3)
-        self._vs = np.zeros(3)
-        self._tau = np.zeros(3)
-        self._a1 = np.array([a.area_1 for a in actuators.actuators])
-        self._a2 = np.array([a.area_2 for a in actuators.actuators])
 
     def set_payload(self, kg: float) -> None:
         """Change the payload at the end effector [kg] (the arm's model and the compiled copy)."""
         self.arm.set_payload(kg)
-        if self.body is not None:
-            self.body = _rigid.pack_model(self.arm.model)
-            self._body_payload = self.arm.payload_kg
+        self.body = _rigid.pack_model(self.arm.model)
+        self._body_payload = self.arm.payload_kg
 
     def initial_state(self, q, qd, hold_torque=None) -> np.ndarray:
         """A state at (q, q̇) with chamber pressures that hold ``hold_torque`` (default: gravity)."""
@@ -71,27 +57,16 @@ class Plant:
 
     def torques(self, x) -> np.ndarray:
         """Joint torques of the actuators minus joint friction and end-stop torques [N·m] at x
-        (the compiled kernel; :meth:`torques_reference` is the same in numpy)."""
+        (the compiled kernel)."""
         x = np.ascontiguousarray(x, dtype=np.float64)
         tau = np.empty(3)
         _rk4.evaluate(x, np.zeros(3), self.prm, self.fric, self.spool, np.empty(3), np.empty(3), tau,
                       np.empty(self.n - 6))
         return tau
 
-    def torques_reference(self, x) -> np.ndarray:
-        """:meth:`torques` in plain numpy on the actuator layer's reference implementation."""
-        q, v = np.asarray(x[0:3], float), np.asarray(x[3:6], float)
-        tau = self.actuators.joint_torques_reference(q, v, x[6:12]) - self.fric[0:3] * v
-        k, c = self.fric[9], self.fric[10]
-        lo, hi = q - self.fric[3:6], q - self.fric[6:9]
-        tau -= np.where(lo < 0, k * lo + np.where(v < 0, c * v, 0.0), 0.0)
-        tau -= np.where(hi > 0, k * hi + np.where(v > 0, c * v, 0.0), 0.0)
-        return tau
-
     def actuator_forces(self, x) -> np.ndarray:
         """x3 = A1 P1 − A2 P2 per actuator [N·m, N·m, N] at state x."""
-        p = x[6:12]
-        return self._a1 * p[0::2] - self._a2 * p[1::2]
+        return self.actuators.actuator_forces(x[6:12])
 
     def acceleration(self, x) -> np.ndarray:
         """q̈ [rad/s²] at state x (ABA with the plant's current payload)."""
@@ -117,22 +92,9 @@ class Plant:
         A payload changed on ``self.arm`` is picked up here (the compiled copy is re-packed).
         """
         u = np.ascontiguousarray(u, dtype=np.float64)
-        if self.body is not None:
-            if self.arm.payload_kg != self._body_payload:  # changed on the arm directly
-                self.set_payload(self.arm.payload_kg)
-            _rk4.rk4_steps(x, u, float(dt), int(substeps), self.prm, self.fric, self.spool, self.body)
-            return
-        model, data = self.arm.model, self.arm.data
-        xs, acc, k, dh = self._xs, self._acc, self._k, self._dh
-        qs, vs, tau = self._qs, self._vs, self._tau
-        prm, fric, spool = self.prm, self.fric, self.spool
-        aba = pin.aba
-        advance = _rk4.advance
-        _rk4.begin(x, xs, u, prm, fric, spool, qs, vs, tau, dh)
-        for _ in range(substeps):
-            for s in range(4):
-                a = aba(model, data, qs, vs, tau)
-                advance(s, x, xs, a, dh, acc, k, dt, u, prm, fric, spool, qs, vs, tau)
+        if self.arm.payload_kg != self._body_payload:  # changed on the arm directly
+            self.set_payload(self.arm.payload_kg)
+        _rk4.rk4_steps(x, u, float(dt), int(substeps), self.prm, self.fric, self.spool, self.body)
 
 
 def integrate_reference(plant: Plant, x0, u_of_t, t_end: float, rtol: float = 1e-9, atol=None,

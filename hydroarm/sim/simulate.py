@@ -122,7 +122,7 @@ def simulate(scenario, progress: bool = True, viz=False, controller=None, contro
     x = plant.initial_state(sc.initial.q, sc.initial.qd)
     arm = plant.arm
     nominal = getattr(ctrl, "model_arm", None)
-    nominal_body = _compiled_body(nominal) if plant.body is not None else None
+    nominal_body = _compiled_body(nominal)
     terms = np.empty((3, 3))
 
     log = {k: np.zeros((N,) if c == 0 else (N, c)) for k, (c, _, _) in SERIES.items()}
@@ -228,7 +228,7 @@ def _log_sample(log, k, x, u, q_m, diag, plant, nominal, payload, nominal_body=N
     log["p"][k] = x[6:12]
     log["u"][k] = u
     log["payload_kg"][k] = payload
-    if nominal_body is not None:  # (only made for a compiled plant)
+    if nominal_body is not None:  # (None for a nominal arm that is not a 3-joint serial chain)
         # one compiled call: τ, x3 and the true load torque d of Eq. 2 (as the branch below)
         sample_terms(x, plant.prm, plant.fric, plant.spool, plant.body, nominal_body, terms)
         log["tau"][k] = terms[0]

@@ -1,4 +1,4 @@
-"""The compiled kernel against the plain-numpy reference built from the component classes."""
+"""The compiled kernel against the plain-numpy transcription of the equations (tests/actuators/reference.py)."""
 
 from __future__ import annotations
 
@@ -6,6 +6,7 @@ import numpy as np
 from hydroarm.actuators import ArmActuators, kernel
 from numba import njit
 
+from tests.actuators import reference as ref_eq
 from tests.actuators.actuator_helpers import PR, PS
 
 
@@ -27,11 +28,11 @@ def _random_states(acts, rng, n):
 
 def test_kernel_equals_numpy_reference(acts, rng):
     for q, qd, p, u in _random_states(acts, rng, 3000):
-        ref = acts.pressure_derivatives_reference(q, qd, p, u)
+        ref = ref_eq.pressure_derivatives(acts, q, qd, p, u)
         got = acts.pressure_derivatives(q, qd, p, u)
         np.testing.assert_allclose(got, ref, rtol=1e-12, atol=1e-12 * np.abs(ref).max() + 1e-9)
         np.testing.assert_allclose(
-            acts.joint_torques(q, qd, p), acts.joint_torques_reference(q, qd, p), rtol=1e-12, atol=1e-9
+            acts.joint_torques(q, qd, p), ref_eq.joint_torques(acts, q, qd, p), rtol=1e-12, atol=1e-9
         )
 
 
@@ -46,7 +47,7 @@ def test_kernel_equals_reference_for_a_modified_plant(rng):
     for q, qd, p, u in _random_states(plant, rng, 500):
         np.testing.assert_allclose(
             plant.pressure_derivatives(q, qd, p, u),
-            plant.pressure_derivatives_reference(q, qd, p, u),
+            ref_eq.pressure_derivatives(plant, q, qd, p, u),
             rtol=1e-12, atol=1e-3,
         )
 
@@ -69,8 +70,8 @@ def test_kernel_is_callable_from_compiled_code(acts):
     p = acts.initial_pressures(q)
     u = np.array([1.0, -2.0, 0.5])
     dp, tau, acc = _simulator_like_loop(q, qd, p, u, acts.packed_params, 3)
-    np.testing.assert_allclose(dp, acts.pressure_derivatives_reference(q, qd, p, u), rtol=1e-12)
-    np.testing.assert_allclose(tau, acts.joint_torques_reference(q, qd, p), rtol=1e-12)
+    np.testing.assert_allclose(dp, ref_eq.pressure_derivatives(acts, q, qd, p, u), rtol=1e-12)
+    np.testing.assert_allclose(tau, ref_eq.joint_torques(acts, q, qd, p), rtol=1e-12)
     assert np.isclose(acc, 3 * (dp[0] + tau[2]))
 
 

@@ -10,6 +10,9 @@ from hydroarm.actuators import ArmActuators
 from hydroarm.arm import load_arm
 from hydroarm.sim.plant import Plant, integrate_reference, rk4_rigid
 
+from tests.actuators import reference as ref_eq
+from tests.sim.pinocchio_plant import PinocchioPlant
+
 SEGMENTS = [(0.0, np.array([0.8, -0.6, 0.5])), (0.5, np.array([-0.7, 0.5, -0.4])),
             (1.0, np.array([0.5, 0.8, 0.6])), (1.5, np.array([-0.9, -0.4, -0.5]))]
 T_END = 2.0
@@ -81,10 +84,11 @@ def test_rk4_is_fourth_order():
     assert 12.0 < ratio < 21.0, (e1, e2, ratio)
 
 
-@pytest.mark.parametrize("dynamics", ["compiled", "pinocchio"])
-def test_compiled_step_equals_numpy_rk4(dynamics, x0):
-    """Both step paths are the textbook RK4 of Plant.derivative (which uses pin.aba)."""
-    plant = Plant(load_arm(payload_kg=5.0), ArmActuators.paper(), dynamics=dynamics)
+@pytest.mark.parametrize("kind", [Plant, PinocchioPlant])
+def test_compiled_step_equals_numpy_rk4(kind, x0):
+    """The compiled step and the pin.aba-per-stage reference are the textbook RK4 of
+    Plant.derivative (which uses pin.aba)."""
+    plant = kind(load_arm(payload_kg=5.0), ArmActuators.paper())
     dt = 1e-4
     x = x0.copy()
     ref = x0.copy()
@@ -120,7 +124,7 @@ def test_compiled_torques_equal_numpy_reference(plant, rng=np.random.default_rng
         x[0:3] = rng.uniform(lo - 0.05, hi + 0.05)
         x[3:6] = rng.uniform(-2, 2, 3)
         x[6:12] = rng.uniform(2e5, 1e7, 6)
-        assert np.allclose(plant.torques(x), plant.torques_reference(x), rtol=1e-12, atol=1e-9)
+        assert np.allclose(plant.torques(x), ref_eq.plant_torques(plant, x), rtol=1e-12, atol=1e-9)
         p = x[6:12]
         a1 = np.array([a.area_1 for a in plant.actuators.actuators])
         a2 = np.array([a.area_2 for a in plant.actuators.actuators])

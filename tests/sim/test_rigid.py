@@ -9,6 +9,8 @@ from hydroarm.urdf import path
 from hydroarm.arm import example_robot_urdf, load_arm
 from hydroarm.sim import _rigid
 
+from tests.sim.pinocchio_plant import PinocchioPlant
+
 ARMS = {
     "paper+7kg": lambda: load_arm(payload_kg=7.0),
     "realistic": lambda: load_arm(path("hydroarm_realistic.urdf")),
@@ -60,7 +62,7 @@ def test_payload_changes_are_picked_up_by_the_plant():
 
     arm = load_arm(payload_kg=5.0)
     fast = Plant(arm, ArmActuators.paper())
-    ref = Plant(load_arm(payload_kg=5.0), ArmActuators.paper(), dynamics="pinocchio")
+    ref = PinocchioPlant(load_arm(payload_kg=5.0), ArmActuators.paper())
     x = fast.initial_state([0.1, 0.6, 1.2], [0.0, 0.0, 0.0])
     y = x.copy()
     u = np.array([1.0, -0.5, 0.7])
@@ -95,7 +97,7 @@ def test_spool_dynamics_plant_compiled_equals_pinocchio_path():
 
     acts = ArmActuators.paper(spool_dynamics=True)
     fast = Plant(load_arm(payload_kg=5.0), acts)
-    ref = Plant(load_arm(payload_kg=5.0), acts, dynamics="pinocchio")
+    ref = PinocchioPlant(load_arm(payload_kg=5.0), acts)
     assert fast.n == 18
     x = fast.initial_state([0.1, 0.6, 1.2], [0.0, 0.0, 0.0])
     y = x.copy()

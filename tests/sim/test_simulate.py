@@ -11,6 +11,8 @@ from hydroarm.arm import load_arm
 from hydroarm.errors import SimulationDiverged
 from hydroarm.sim import load_result, load_scenario, simulate
 
+from tests.actuators import reference as ref_eq
+
 from .helpers import JointPD, ProfileCommand
 
 SHORT = {"duration": 0.5, "reference.type": "joint-sine", "reference.offset_deg": [5.0, 35.0, 45.0],
@@ -134,7 +136,7 @@ def test_true_load_torque_includes_friction_like_eq2():
     k = len(res) - 1
     x = np.concatenate([res.q[k], res.qd[k], res.p[k]])
     _, ja = acts.actuator_positions(res.q[k])
-    friction = ja * res.x3[k] - acts.joint_torques_reference(res.q[k], res.qd[k], res.p[k])
+    friction = ja * res.x3[k] - ref_eq.joint_torques(acts, res.q[k], res.qd[k], res.p[k])
     assert np.abs(res.qd[k]).min() > 0.05 and np.abs(friction).min() > 1.0  # really moving, really rubbing
     assert np.allclose(res.tau_load[k], -friction, rtol=1e-6, atol=1e-6)
     assert np.allclose(plant.torques(x), ja * res.x3[k] - friction, atol=1e-6)

@@ -1,0 +1,102 @@
+"""Plain-numpy transcription of the actuator equations (Eq. 3–13), independent of the package.
+
+The package writes each law once, as a compiled scalar function that the kernels and the
+component classes share; this module writes them again, from the papers' formulas and the
+component docstrings, in numpy and in different terms (the hinge with cos(π − q3), the valve
+branches with ``np.where``, the volumes with the swept stroke clipped before the area), and
+reads every parameter from the component dataclasses rather than from ``packed_params``, so a
+test comparing the two catches a law or a packing offset that is wrong in the package.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def hinge(lk, q3):
+    """(y, J_a3) of the hinge: L = sqrt(d1² + d2² − 2 d1 d2 cos(π − q3)), y = L − d0,
+    J_a3 = −d1 d2 sin(π − q3) / L (Eq. 3–4)."""
+    L = np.sqrt(lk.d1**2 + lk.d2**2 - 2.0 * lk.d1 * lk.d2 * np.cos(np.pi - q3))
+    return L - lk.d0, -lk.d1 * lk.d2 * np.sin(np.pi - q3) / L
+
+
+def positions(acts, q):
+    """(y, J_a) (3,) each: rotaries y = q, J_a = 1 (Eq. 6); the cylinder through the hinge."""
+    y3, j3 = hinge(acts.linkage, q[2])
+    return np.array([q[0], q[1], y3]), np.array([1.0, 1.0, j3])
+
+
+def root(dp, pt):
+    """sign(ΔP) sqrt(|ΔP|) above p_t, sqrt(p_t) g(|ΔP|/p_t) with g(s) = (45 s − 18 s³ + 5 s⁵)/32 below."""
+    a = np.abs(dp)
+    s = np.minimum(a / pt, 1.0)
+    laminar = np.sqrt(pt) * (45.0 * s - 18.0 * s**3 + 5.0 * s**5) / 32.0
+    return np.sign(dp) * np.where(a >= pt, np.sqrt(a), laminar)
+
+
+def valve_flows(valve, x, p1, p2, ps, pr):
+    """(Q1, Q2) of Eq. 11–12 with the opening saturated to ±max_command."""
+    x = np.clip(x, -valve.max_command, valve.max_command)
+    pt = valve.transition_pressure
+    r1 = np.where(x >= 0.0, root(ps - p1, pt), root(p1 - pr, pt))
+    r2 = np.where(x >= 0.0, root(p2 - pr, pt), root(ps - p2, pt))
+    return valve.flow_gain * x * r1, valve.flow_gain * x * r2
+
+
+def relief(rv, p):
+    """Relief flow: 0 below cracking, K x²/(2δ) in the band, K (x − δ/2) above."""
+    x = p - rv.cracking_pressure
+    d = rv.smoothing_band
+    return np.where(x <= 0.0, 0.0, np.where(x < d, rv.gain * x * x / (2.0 * d), rv.gain * (x - 0.5 * d)))
+
+
+def chamber_rate(fluid, p, vol, q):
+    """β/V [max(q, 0) + w(P) min(q, 0)], w = 1 / s + s² − s³ / s above / in / below the band."""
+    s = (p - fluid.cavitation_pressure) / fluid.cavitation_band
+    w = np.where(s >= 1.0, 1.0, np.where(s >= 0.0, s + s**2 - s**3, s))
+    return fluid.bulk_modulus / vol * (np.maximum(q, 0.0) + w * np.minimum(q, 0.0))
+
+
+def pressure_derivatives(acts, q, qd, p, u):
+    """dP/dt (6,) [Pa/s] of the three actuators for openings u [V] (Eq. 3–4, 9–12)."""
+    q, qd, p, u = (np.asarray(a, dtype=float) for a in (q, qd, p, u))
+    y, ja = positions(acts, q)
+    ps, pr = acts.supply.supply_pressure, acts.supply.return_pressure
+    out = np.empty(6)
+    for i, (act, valve) in enumerate(zip(acts.actuators, acts.valves)):
+        p1, p2 = p[2 * i], p[2 * i + 1]
+        yd = ja[i] * qd[i]
+        v1 = act.dead_volume_1 + act.area_1 * max(y[i] - act.position_min, 0.0)
+        v2 = act.dead_volume_2 + act.area_2 * max(act.position_max - y[i], 0.0)
+        Q1, Q2 = valve_flows(valve, u[i], p1, p2, ps, pr)
+        leak = act.internal_leakage * (p1 - p2)
+        q1 = Q1 - act.area_1 * yd - leak - act.external_leakage_1 * (p1 - pr) - relief(acts.relief, p1)
+        q2 = -Q2 + act.area_2 * yd + leak - act.external_leakage_2 * (p2 - pr) - relief(acts.relief, p2)
+        out[2 * i] = chamber_rate(acts.fluid, p1, v1, q1)
+        out[2 * i + 1] = chamber_rate(acts.fluid, p2, v2, q2)
+    return out
+
+
+def joint_torques(acts, q, qd, p):
+    """τ (3,) [N·m] = J_a (A1 P1 − A2 P2 − b ẏ − F_c tanh(ẏ / v_c)) (Eq. 5, 8 with friction)."""
+    q, qd, p = (np.asarray(a, dtype=float) for a in (q, qd, p))
+    _, ja = positions(acts, q)
+    tau = np.empty(3)
+    for i, act in enumerate(acts.actuators):
+        yd = ja[i] * qd[i]
+        f = act.area_1 * p[2 * i] - act.area_2 * p[2 * i + 1]
+        f -= act.viscous_friction * yd + act.coulomb_friction * np.tanh(yd / act.coulomb_velocity)
+        tau[i] = ja[i] * f
+    return tau
+
+
+def plant_torques(plant, x):
+    """The plant's joint torques at state x in numpy: the actuators' minus the joint viscous
+    friction and the end stops' spring and (pressing-in only) damper."""
+    q, v = np.asarray(x[0:3], float), np.asarray(x[3:6], float)
+    tau = joint_torques(plant.actuators, q, v, x[6:12]) - plant.fric[0:3] * v
+    k, c = plant.fric[9], plant.fric[10]
+    lo, hi = q - plant.fric[3:6], q - plant.fric[6:9]
+    tau -= np.where(lo < 0, k * lo + np.where(v < 0, c * v, 0.0), 0.0)
+    tau -= np.where(hi > 0, k * hi + np.where(v > 0, c * v, 0.0), 0.0)
+    return tau
