@@ -44,6 +44,19 @@ def _membership(x: float, a: float, b: float, c: float, left_shoulder: bool, rig
     return (c - x) / (c - b)
 
 
+@njit(cache=True, inline="always")
+def _aggregated(y, active, na, trio, strength):
+    """The aggregated output membership at y: max over the ``na`` active rules of min(strength,
+    output triangle) (Mamdani max–min)."""
+    mu = 0.0
+    for i in range(na):
+        k = active[i]
+        m = _clipped(y, trio[k, 0], trio[k, 1], trio[k, 2], strength[k])
+        if m > mu:
+            mu = m
+    return mu
+
+
 @njit(cache=True, fastmath=False)
 def _clipped(y: float, a: float, b: float, c: float, h: float) -> float:
     """min(h, tri(y)) for a plain (non-shoulder) triangle."""
@@ -140,24 +153,14 @@ def _centroid(strength: np.ndarray, trio: np.ndarray, lo: float, hi: float) -> f
     area = 0.0
     moment = 0.0
     y0 = p[0]
-    mu0 = 0.0
-    for i in range(na):
-        k = active[i]
-        m = _clipped(y0, trio[k, 0], trio[k, 1], trio[k, 2], strength[k])
-        if m > mu0:
-            mu0 = m
+    mu0 = _aggregated(y0, active, na, trio, strength)
     for q in range(1, npts):
         y1 = p[q]
         if y1 <= y0:
             continue
         if y1 > hi:
             break
-        mu1 = 0.0
-        for i in range(na):
-            k = active[i]
-            m = _clipped(y1, trio[k, 0], trio[k, 1], trio[k, 2], strength[k])
-            if m > mu1:
-                mu1 = m
+        mu1 = _aggregated(y1, active, na, trio, strength)
         d = y1 - y0
         area += 0.5 * d * (mu0 + mu1)
         moment += d * (mu0 * (2.0 * y0 + y1) + mu1 * (y0 + 2.0 * y1)) / 6.0

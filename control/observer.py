@@ -166,6 +166,15 @@ def _gain(M: np.ndarray, alpha: float) -> np.ndarray:
 
 
 @njit(cache=True)
+def _relax(x, target, L, dt, exact):
+    """x after one period dt of ẋ = −L (x − target) with the target held: exactly (matrix
+    exponential, ``exact``) or by implicit Euler, (I + dt L) x⁺ = x + dt L target."""
+    if exact:
+        return target + _mv3(_expm3(-dt * L), x - target)
+    return _mv3(_inv3(np.eye(3) + dt * L), x + dt * _mv3(L, target))
+
+
+@njit(cache=True)
 def _step_corrected(M0: np.ndarray, M1: np.ndarray, n0: np.ndarray, n1: np.ndarray, tau: np.ndarray,
                     qd0: np.ndarray, qd1: np.ndarray, d_hat: np.ndarray, alpha: float, dt: float,
                     exact: bool) -> None:
@@ -178,10 +187,7 @@ def _step_corrected(M0: np.ndarray, M1: np.ndarray, n0: np.ndarray, n1: np.ndarr
         n = n1
     L = _gain(M, alpha)
     d_raw = _mv3(M, (qd1 - qd0) / dt) + n - tau
-    if exact:
-        new = d_raw + _mv3(_expm3(-dt * L), d_hat - d_raw)
-    else:
-        new = _mv3(_inv3(np.eye(3) + dt * L), d_hat + dt * _mv3(L, d_raw))
+    new = _relax(d_hat, d_raw, L, dt, exact)
     for i in range(3):
         d_hat[i] = new[i]
 
@@ -196,10 +202,7 @@ def _step_printed(M: np.ndarray, n: np.ndarray, tau: np.ndarray, qdd: np.ndarray
     p[1] = p[0] + alpha * qdd[1]
     p[2] = p[1] + alpha * qdd[2]
     w = n - tau - p
-    if exact:
-        new = w + _mv3(_expm3(-dt * L), z - w)
-    else:
-        new = _mv3(_inv3(np.eye(3) + dt * L), z + dt * _mv3(L, w))
+    new = _relax(z, w, L, dt, exact)
     for i in range(3):
         z[i] = new[i]
         d_hat[i] = new[i] + p[i]

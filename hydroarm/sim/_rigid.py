@@ -77,6 +77,37 @@ def _cross(a0, a1, a2, b0, b1, b2):
 
 
 @njit(cache=True, inline="always")
+def _motion_to_child(R, p0, p1, p2, w0, w1, w2, l0, l1, l2):
+    """A parent's spatial motion (angular w, linear l at its origin) moved to the child joint's
+    origin p and expressed in the child frame: (Rᵀ w, Rᵀ (l + w × p))."""
+    x0, x1, x2 = _cross(w0, w1, w2, p0, p1, p2)
+    u0, u1, u2 = l0 + x0, l1 + x1, l2 + x2
+    return (R[0, 0] * w0 + R[1, 0] * w1 + R[2, 0] * w2,
+            R[0, 1] * w0 + R[1, 1] * w1 + R[2, 1] * w2,
+            R[0, 2] * w0 + R[1, 2] * w1 + R[2, 2] * w2,
+            R[0, 0] * u0 + R[1, 0] * u1 + R[2, 0] * u2,
+            R[0, 1] * u0 + R[1, 1] * u1 + R[2, 1] * u2,
+            R[0, 2] * u0 + R[1, 2] * u1 + R[2, 2] * u2)
+
+
+@njit(cache=True, inline="always")
+def _inertia_times(body, b, l0, l1, l2, w0, w1, w2):
+    """Body block b's spatial inertia times the motion (linear l, angular w) in its frame:
+    (m (l − c × w), I_c w + c × m (l − c × w))."""
+    m = body[b + B_MASS]
+    cx, cy, cz = body[b + B_COM], body[b + B_COM + 1], body[b + B_COM + 2]
+    n = b + B_INERTIA
+    Ixx, Ixy, Ixz, Iyy, Iyz, Izz = body[n], body[n + 1], body[n + 2], body[n + 3], body[n + 4], body[n + 5]
+    k0, k1, k2 = _cross(cx, cy, cz, w0, w1, w2)
+    fa0, fa1, fa2 = m * (l0 - k0), m * (l1 - k1), m * (l2 - k2)
+    k0, k1, k2 = _cross(cx, cy, cz, fa0, fa1, fa2)
+    return (fa0, fa1, fa2,
+            Ixx * w0 + Ixy * w1 + Ixz * w2 + k0,
+            Ixy * w0 + Iyy * w1 + Iyz * w2 + k1,
+            Ixz * w0 + Iyz * w1 + Izz * w2 + k2)
+
+
+@njit(cache=True, inline="always")
 def _force_to_parent(body, i, Rs, f):
     """f[i − 1] += body i's spatial force f[i] expressed in its parent's frame (backward pass)."""
     b = i * NB
@@ -95,6 +126,17 @@ def _force_to_parent(body, i, Rs, f):
     f[i - 1, 3] += n0 + k0
     f[i - 1, 4] += n1 + k1
     f[i - 1, 5] += n2 + k2
+
+
+@njit(cache=True, inline="always")
+def _backward(body, Rs, f, out):
+    """out[i] ← the joint-axis component of body i's force, for i = 2, 1, 0, each body's force
+    passed on to its parent (the RNEA's backward pass)."""
+    for i in range(2, -1, -1):
+        b = i * NB
+        out[i] = body[b + B_AXIS] * f[i, 3] + body[b + B_AXIS + 1] * f[i, 4] + body[b + B_AXIS + 2] * f[i, 5]
+        if i > 0:
+            _force_to_parent(body, i, Rs, f)
 
 
 @njit(cache=True)
@@ -136,23 +178,9 @@ def _rnea(body, q, v, a, gravity, tau, Rs, f):
             Rs[i, r, 2] = P0 * J02 + P1 * J12 + P2 * J22
         R = Rs[i]
         p0, p1, p2 = body[b + B_P], body[b + B_P + 1], body[b + B_P + 2]
-        # parent motion moved to this joint's origin, expressed in the child frame (Rᵀ)
-        x0, x1, x2 = _cross(w0, w1, w2, p0, p1, p2)
-        u0, u1, u2 = l0 + x0, l1 + x1, l2 + x2
-        y0, y1, y2 = _cross(dw0, dw1, dw2, p0, p1, p2)
-        e0, e1, e2 = dl0 + y0, dl1 + y1, dl2 + y2
-        nw0 = R[0, 0] * w0 + R[1, 0] * w1 + R[2, 0] * w2
-        nw1 = R[0, 1] * w0 + R[1, 1] * w1 + R[2, 1] * w2
-        nw2 = R[0, 2] * w0 + R[1, 2] * w1 + R[2, 2] * w2
-        nl0 = R[0, 0] * u0 + R[1, 0] * u1 + R[2, 0] * u2
-        nl1 = R[0, 1] * u0 + R[1, 1] * u1 + R[2, 1] * u2
-        nl2 = R[0, 2] * u0 + R[1, 2] * u1 + R[2, 2] * u2
-        ndw0 = R[0, 0] * dw0 + R[1, 0] * dw1 + R[2, 0] * dw2
-        ndw1 = R[0, 1] * dw0 + R[1, 1] * dw1 + R[2, 1] * dw2
-        ndw2 = R[0, 2] * dw0 + R[1, 2] * dw1 + R[2, 2] * dw2
-        ndl0 = R[0, 0] * e0 + R[1, 0] * e1 + R[2, 0] * e2
-        ndl1 = R[0, 1] * e0 + R[1, 1] * e1 + R[2, 1] * e2
-        ndl2 = R[0, 2] * e0 + R[1, 2] * e1 + R[2, 2] * e2
+        # parent velocity and acceleration moved to this joint's origin, in the child frame
+        nw0, nw1, nw2, nl0, nl1, nl2 = _motion_to_child(R, p0, p1, p2, w0, w1, w2, l0, l1, l2)
+        ndw0, ndw1, ndw2, ndl0, ndl1, ndl2 = _motion_to_child(R, p0, p1, p2, dw0, dw1, dw2, dl0, dl1, dl2)
         qd, qdd = v[i], a[i]
         sw0, sw1, sw2 = ax0 * qd, ax1 * qd, ax2 * qd  # S q̇ (angular)
         w0, w1, w2 = nw0 + sw0, nw1 + sw1, nw2 + sw2
@@ -162,33 +190,15 @@ def _rnea(body, q, v, a, gravity, tau, Rs, f):
         dw0, dw1, dw2 = ndw0 + ax0 * qdd + c0, ndw1 + ax1 * qdd + c1, ndw2 + ax2 * qdd + c2
         c0, c1, c2 = _cross(l0, l1, l2, sw0, sw1, sw2)
         dl0, dl1, dl2 = ndl0 + c0, ndl1 + c1, ndl2 + c2
-        # f = I a + v ×* (I v); I (lin, ang) = (m (lin − c×ang), Ic ang + m c × (lin − c×ang))
-        m = body[b + B_MASS]
-        cx, cy, cz = body[b + B_COM], body[b + B_COM + 1], body[b + B_COM + 2]
-        n = b + B_INERTIA
-        Ixx, Ixy, Ixz, Iyy, Iyz, Izz = body[n], body[n + 1], body[n + 2], body[n + 3], body[n + 4], body[n + 5]
-        k0, k1, k2 = _cross(cx, cy, cz, dw0, dw1, dw2)
-        fa0, fa1, fa2 = m * (dl0 - k0), m * (dl1 - k1), m * (dl2 - k2)
-        k0, k1, k2 = _cross(cx, cy, cz, fa0, fa1, fa2)
-        fb0 = Ixx * dw0 + Ixy * dw1 + Ixz * dw2 + k0
-        fb1 = Ixy * dw0 + Iyy * dw1 + Iyz * dw2 + k1
-        fb2 = Ixz * dw0 + Iyz * dw1 + Izz * dw2 + k2
-        k0, k1, k2 = _cross(cx, cy, cz, w0, w1, w2)
-        ha0, ha1, ha2 = m * (l0 - k0), m * (l1 - k1), m * (l2 - k2)
-        k0, k1, k2 = _cross(cx, cy, cz, ha0, ha1, ha2)
-        hb0 = Ixx * w0 + Ixy * w1 + Ixz * w2 + k0
-        hb1 = Ixy * w0 + Iyy * w1 + Iyz * w2 + k1
-        hb2 = Ixz * w0 + Iyz * w1 + Izz * w2 + k2
+        # f = I a + v ×* (I v)
+        fa0, fa1, fa2, fb0, fb1, fb2 = _inertia_times(body, b, dl0, dl1, dl2, dw0, dw1, dw2)
+        ha0, ha1, ha2, hb0, hb1, hb2 = _inertia_times(body, b, l0, l1, l2, w0, w1, w2)
         k0, k1, k2 = _cross(w0, w1, w2, ha0, ha1, ha2)
         f[i, 0], f[i, 1], f[i, 2] = fa0 + k0, fa1 + k1, fa2 + k2
         k0, k1, k2 = _cross(w0, w1, w2, hb0, hb1, hb2)
         j0, j1, j2 = _cross(l0, l1, l2, ha0, ha1, ha2)
         f[i, 3], f[i, 4], f[i, 5] = fb0 + k0 + j0, fb1 + k1 + j1, fb2 + k2 + j2
-    for i in range(2, -1, -1):
-        b = i * NB
-        tau[i] = body[b + B_AXIS] * f[i, 3] + body[b + B_AXIS + 1] * f[i, 4] + body[b + B_AXIS + 2] * f[i, 5]
-        if i > 0:
-            _force_to_parent(body, i, Rs, f)
+    _backward(body, Rs, f, tau)
 
 
 def workspace() -> np.ndarray:
@@ -211,35 +221,13 @@ def _mass_column(body, j, Rs, col, f):
         b = i * NB
         ax0, ax1, ax2 = body[b + B_AXIS], body[b + B_AXIS + 1], body[b + B_AXIS + 2]
         if i > j:
-            R = Rs[i]
             p0, p1, p2 = body[b + B_P], body[b + B_P + 1], body[b + B_P + 2]
-            y0, y1, y2 = _cross(dw0, dw1, dw2, p0, p1, p2)
-            e0, e1, e2 = dl0 + y0, dl1 + y1, dl2 + y2
-            ndw0 = R[0, 0] * dw0 + R[1, 0] * dw1 + R[2, 0] * dw2
-            ndw1 = R[0, 1] * dw0 + R[1, 1] * dw1 + R[2, 1] * dw2
-            ndw2 = R[0, 2] * dw0 + R[1, 2] * dw1 + R[2, 2] * dw2
-            dl0 = R[0, 0] * e0 + R[1, 0] * e1 + R[2, 0] * e2
-            dl1 = R[0, 1] * e0 + R[1, 1] * e1 + R[2, 1] * e2
-            dl2 = R[0, 2] * e0 + R[1, 2] * e1 + R[2, 2] * e2
-            dw0, dw1, dw2 = ndw0, ndw1, ndw2
+            dw0, dw1, dw2, dl0, dl1, dl2 = _motion_to_child(Rs[i], p0, p1, p2, dw0, dw1, dw2, dl0, dl1, dl2)
         else:  # i == j: the unit acceleration of this joint
             dw0, dw1, dw2 = ax0, ax1, ax2
-        m = body[b + B_MASS]
-        cx, cy, cz = body[b + B_COM], body[b + B_COM + 1], body[b + B_COM + 2]
-        n = b + B_INERTIA
-        Ixx, Ixy, Ixz, Iyy, Iyz, Izz = body[n], body[n + 1], body[n + 2], body[n + 3], body[n + 4], body[n + 5]
-        k0, k1, k2 = _cross(cx, cy, cz, dw0, dw1, dw2)
-        fa0, fa1, fa2 = m * (dl0 - k0), m * (dl1 - k1), m * (dl2 - k2)
-        k0, k1, k2 = _cross(cx, cy, cz, fa0, fa1, fa2)
-        f[i, 0], f[i, 1], f[i, 2] = fa0, fa1, fa2
-        f[i, 3] = Ixx * dw0 + Ixy * dw1 + Ixz * dw2 + k0
-        f[i, 4] = Ixy * dw0 + Iyy * dw1 + Iyz * dw2 + k1
-        f[i, 5] = Ixz * dw0 + Iyz * dw1 + Izz * dw2 + k2
-    for i in range(2, -1, -1):
-        b = i * NB
-        col[i] = body[b + B_AXIS] * f[i, 3] + body[b + B_AXIS + 1] * f[i, 4] + body[b + B_AXIS + 2] * f[i, 5]
-        if i > 0:
-            _force_to_parent(body, i, Rs, f)
+        f[i, 0], f[i, 1], f[i, 2], f[i, 3], f[i, 4], f[i, 5] = _inertia_times(body, b, dl0, dl1, dl2,
+                                                                              dw0, dw1, dw2)
+    _backward(body, Rs, f, col)
 
 
 @njit(cache=True)
