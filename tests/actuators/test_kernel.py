@@ -104,3 +104,75 @@ def test_public_names_are_sorted_and_importable():
     assert pkg.__all__ == sorted(pkg.__all__)
     for name in pkg.__all__:
         assert getattr(pkg, name) is not None
+
+
+def asymmetric_plant():
+    """Every per-chamber parameter different between the two chambers of each actuator, and
+    every per-actuator one different between the joints (dead volumes, external and internal
+    leakages, valve gains, transition pressures, friction)."""
+    return ArmActuators.paper().replace(
+        joint_1__dead_volume_1=0.6e-4, joint_1__dead_volume_2=2.1e-4,
+        joint_2__dead_volume_1=1.7e-4, joint_2__dead_volume_2=0.8e-4,
+        joint_3__dead_volume_1=0.5e-4, joint_3__dead_volume_2=1.9e-4,
+        joint_1__external_leakage_1=4e-12, joint_1__external_leakage_2=0.5e-12,
+        joint_2__external_leakage_1=0.0, joint_2__external_leakage_2=3e-12,
+        joint_3__external_leakage_1=2e-12, joint_3__external_leakage_2=6e-12,
+        joint_1__internal_leakage=2e-12, joint_2__internal_leakage=7e-13, joint_3__internal_leakage=4e-12,
+        valve_1__flow_gain=1.9e-8, valve_2__flow_gain=2.4e-8, valve_3__flow_gain=3.1e-8,
+        valve_1__transition_pressure=3e5, valve_2__transition_pressure=7e5,
+        joint_1__viscous_friction=3.0, joint_2__viscous_friction=8.0, joint_3__coulomb_friction=90.0,
+    )
+
+
+def test_asymmetric_chambers_reach_the_kernel(rng):
+    """Parameters that differ between the two chambers of one actuator, and between joints,
+    through the compiled kernel against the numpy transcription that reads them from the
+    component dataclasses.
+
+    Catches a kernel (or ``pack``) that reads the other chamber's dead volume or external
+    leakage (V02 for V01, C_ex1 for C_ex2), one joint's value for another's, or packs a field in
+    the wrong slot: with the paper's equal dead volumes and zero external leakages every such
+    swap gives the same numbers, so the other kernel tests pass with it.
+    """
+    plant = asymmetric_plant()
+    a = plant.actuators
+    assert all(x.dead_volume_1 != x.dead_volume_2 and x.external_leakage_1 != x.external_leakage_2 for x in a)
+    assert len({x.dead_volume_1 for x in a}) == 3 and len({x.external_leakage_2 for x in a}) == 3
+    for q, qd, p, u in _random_states(plant, rng, 1000):
+        ref = ref_eq.pressure_derivatives(plant, q, qd, p, u)
+        got = plant.pressure_derivatives(q, qd, p, u)
+        np.testing.assert_allclose(got, ref, rtol=1e-12, atol=1e-12 * np.abs(ref).max() + 1e-9)
+        np.testing.assert_allclose(plant.joint_torques(q, qd, p), ref_eq.joint_torques(plant, q, qd, p),
+                                   rtol=1e-12, atol=1e-9)
+
+
+def test_asymmetric_chambers_reach_the_controllers_kernel(rng):
+    """κ_i = β A_i / V_i of Eq. 15–16 in the controllers' kernel with V01 ≠ V02 per joint, against
+    the volumes written out here: F1 = −(κ1 A1 + κ2 A2) J_a and, for a pressure pair where both
+    square roots are above Remark 2's floor, F2 = κ1 ξ1 + κ2 ξ2 with ξ from Eq. 11–12 as printed.
+
+    Catches a controller kernel that takes chamber 2's dead volume for chamber 1's (or the
+    stops the other way round), which the paper's equal dead volumes hide.
+    """
+    from hydroarm.control._bsmc_kernel import actuator_terms
+
+    plant = asymmetric_plant()
+    prm = plant.packed_params
+    ps, pr, beta = PS, PR, plant.fluid.bulk_modulus
+    out = np.empty((4, 3))
+    for _ in range(200):
+        q = rng.uniform([-1.5, -0.3, 0.3], [1.5, 1.8, 2.6])
+        p = rng.uniform(PR + 5e5, PS - 5e5, 6)
+        sign = rng.choice([-1.0, 1.0], 3)
+        actuator_terms(q, p, prm, plant.xi_floor_pressure, sign, out)
+        y, ja = ref_eq.positions(plant, q)
+        for i, (act, valve) in enumerate(zip(plant.actuators, plant.valves)):
+            v1 = act.dead_volume_1 + act.area_1 * (y[i] - act.position_min)
+            v2 = act.dead_volume_2 + act.area_2 * (act.position_max - y[i])
+            k1, k2 = beta * act.area_1 / v1, beta * act.area_2 / v2
+            p1, p2 = p[2 * i], p[2 * i + 1]
+            d1, d2 = (ps - p1, p2 - pr) if sign[i] > 0 else (p1 - pr, ps - p2)
+            np.testing.assert_allclose(out[1, i], -(k1 * act.area_1 + k2 * act.area_2) * ja[i], rtol=1e-12)
+            np.testing.assert_allclose(out[2, i], valve.flow_gain * (k1 * np.sqrt(d1) + k2 * np.sqrt(d2)),
+                                       rtol=1e-12)
+            np.testing.assert_allclose(out[0, i], act.area_1 * p1 - act.area_2 * p2, rtol=1e-12, atol=1e-9)
