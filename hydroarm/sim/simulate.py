@@ -203,11 +203,13 @@ def _compiled_body(nominal):
         return None
 
 
+_STATE_NAMES = ["q1", "q2", "q3", "qd1", "qd2", "qd3", "P1_1", "P2_1", "P1_2", "P2_2", "P1_3", "P2_3"]
+
+
 def _check(x, t):
     """Raise SimulationDiverged naming what is wrong with x (called when state_within fails)."""
+    names = _STATE_NAMES + [f"xs{i}" for i in range(len(x) - 12)]
     if not np.isfinite(x).all():
-        bad = ["q1", "q2", "q3", "qd1", "qd2", "qd3", "P1_1", "P2_1", "P1_2", "P2_2", "P1_3", "P2_3"]
-        names = bad + [f"xs{i}" for i in range(len(x) - 12)]
         which = [names[i] for i in np.nonzero(~np.isfinite(x))[0]]
         raise SimulationDiverged(f"t = {t:.4f} [s]: state not finite ({', '.join(which)})")
     v = np.abs(x[3:6])
@@ -218,7 +220,8 @@ def _check(x, t):
     p = x[6:12]
     if p.max() > PRESSURE_BOUND or p.min() < -PRESSURE_BOUND:
         j = int(np.argmax(np.abs(p)))
-        raise SimulationDiverged(f"t = {t:.4f} [s]: chamber pressure {j} = {p[j]:.4g} [Pa] is past the bound")
+        raise SimulationDiverged(f"t = {t:.4f} [s]: chamber pressure {names[6 + j]} = {p[j]:.4g} [Pa] is past "
+                                 f"the bound ±{PRESSURE_BOUND:g} [Pa]")
 
 
 def _log_sample(log, k, x, u, q_m, diag, plant, nominal, payload, nominal_body=None, terms=None):
