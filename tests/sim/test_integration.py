@@ -63,25 +63,31 @@ def test_rk4_matches_adaptive_reference(plant, x0, reference):
 
 
 def test_rk4_is_fourth_order():
-    """Error ratio when halving dt ≈ 2⁴ = 16.
+    """Self-convergence: with x_h the state after 2 s at step h, (x_h − x_h/2) / (x_h/2 − x_h/4)
+    → 2⁴ = 16 for a fourth-order method, at two successive pairs of halvings.
 
-    With the real oil column (ω_h up to ~2000 rad/s) the error at dt ≥ 1e-4 s is dominated by the
-    fast hydraulic transients after each command change, which RK4 damps faster than dt⁴ (ratios of
-    50–90 are seen: pre-asymptotic), and below that the reference's own error floor (~1e-12 rad) is
-    reached. A plant with 2 % of the bulk modulus (ω_h / 7) puts the same code in its asymptotic
-    range at dt = 5e-4 → 2.5e-4 s.
+    The differences of successive runs need no reference solution, so the measure has no error
+    floor of its own (an adaptive reference's ~1e-12 rad floor is what made an error-ratio test
+    against ``solve_ivp`` sit at the edge of its window). With the real oil column (ω_h up to
+    ~2000 rad/s) dt ≥ 1e-4 s is pre-asymptotic (fast transients after each command change, damped
+    faster than dt⁴); a plant with 5 % of the bulk modulus puts the same code in its asymptotic
+    range at dt = 5e-4 → 1.25e-4 s, where the ratios measure 15.8 and 16.0 (order 3.98–4.0). The
+    window 16 ± 3 (order 3.7–4.25) leaves room for round-off and for the machine, and excludes
+    every lower order (2³ = 8 and below). The whole state counts: angles [rad], velocities
+    [rad/s] and pressures [MPa].
+
+    Catches a wrong stage (a stage evaluated at x + h/2 k1 instead of x + h/2 k2, the last at
+    x + h/2 k3), wrong weights, or a command applied at the wrong stage: each lowers the order.
     """
     acts = ArmActuators.paper()
-    soft = Plant(load_arm(payload_kg=5.0), acts.replace(bulk_modulus=0.02 * acts.fluid.bulk_modulus))
+    soft = Plant(load_arm(payload_kg=5.0), acts.replace(bulk_modulus=0.05 * acts.fluid.bulk_modulus))
     x0 = soft.initial_state([0.1, 0.6, 1.2], [0.0, 0.0, 0.0])
-    x = x0.copy()
-    for i, (t0, u) in enumerate(SEGMENTS):
-        t1 = SEGMENTS[i + 1][0] if i + 1 < len(SEGMENTS) else T_END
-        x = integrate_reference(soft, x, lambda t, u=u: u, t1 - t0, rtol=1e-12, method="LSODA").y[:, -1]
-    e1 = np.abs(rk4_final(soft, x0, 5e-4)[:3] - x[:3]).max()
-    e2 = np.abs(rk4_final(soft, x0, 2.5e-4)[:3] - x[:3]).max()
-    ratio = e1 / e2
-    assert 12.0 < ratio < 21.0, (e1, e2, ratio)
+    scale = np.concatenate([np.ones(6), np.full(6, 1e-6)])
+    xs = [rk4_final(soft, x0, dt) * scale for dt in (5e-4, 2.5e-4, 1.25e-4, 6.25e-5)]
+    assert np.abs(xs[-1][:3] - x0[:3]).max() > 0.05  # the arm really moved
+    diffs = [np.abs(a - b).max() for a, b in zip(xs, xs[1:])]
+    ratios = [d0 / d1 for d0, d1 in zip(diffs, diffs[1:])]
+    assert all(13.0 < r < 19.0 for r in ratios), (diffs, ratios)
 
 
 @pytest.mark.parametrize("kind", [Plant, PinocchioPlant])
