@@ -26,13 +26,13 @@ from __future__ import annotations
 from abc import ABC, abstractmethod
 
 import numpy as np
+from hydroarm.actuators._ufunc import ufunc
 from hydroarm.actuators.chamber import Chamber, _leakage_ufunc, leakage_flow, volume
 from hydroarm.actuators.fluid import Fluid
 from hydroarm.actuators.friction import Friction
 from hydroarm.actuators.relief_valve import ReliefValve
 from hydroarm.actuators.servo_valve import ServoValve
 from hydroarm.actuators.supply import Supply
-from hydroarm.actuators._ufunc import ufunc
 from numba import njit
 
 

@@ -21,8 +21,8 @@ from dataclasses import dataclass
 
 import numpy as np
 from hydroarm.actuators import _validate as v
-from hydroarm.actuators.fluid import Fluid, decompression_factor
 from hydroarm.actuators._ufunc import ufunc
+from hydroarm.actuators.fluid import Fluid, decompression_factor
 from numba import njit
 
 

@@ -14,9 +14,8 @@ the compiled scalar :func:`friction_force`, which the actuator kernel calls and
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import math
+from dataclasses import dataclass
 
 import numpy as np
 from hydroarm.actuators import _validate as v

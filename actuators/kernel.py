@@ -209,7 +209,7 @@ def pack(supply, fluid, relief, actuators, valves, linkage) -> np.ndarray:
     ``linkage`` is the cylinder's hinge. Static and dynamic valves must not be mixed.
     """
     prm = np.zeros(N_PARAMS)
-    for i, (act, valve) in enumerate(zip(actuators, valves)):
+    for i, (act, valve) in enumerate(zip(actuators, valves, strict=True)):
         b = i * NA
         prm[b + I_KIND] = 1.0 if i == 2 else 0.0
         prm[b + I_A1] = act.area_1

@@ -22,9 +22,8 @@ flow law (:mod:`hydroarm.actuators.servo_valve`), and through it the actuator ke
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import math
+from dataclasses import dataclass
 
 import numpy as np
 from hydroarm.actuators import _validate as v

@@ -30,15 +30,14 @@ methods are their numpy ufuncs.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import math
+from dataclasses import dataclass
 
 import numpy as np
 from hydroarm.actuators import _validate as v
+from hydroarm.actuators._ufunc import ufunc
 from hydroarm.actuators.orifice import Orifice, orifice_root
 from hydroarm.actuators.supply import Supply
-from hydroarm.actuators._ufunc import ufunc
 from numba import njit
 
 

@@ -116,7 +116,8 @@ def afbsmc_step(q, qd, p, q_d, qd_d, qdd_d, M, C, G,
                 fa, ha, fb, hb, cfg, gains, scal, prm, work):
     """AFBSMC: FLS 1, the observer fed the mean joint torque of the period, FLS 2 on d̂
     , K1* = K1 + Km (Eq. 35), η = eta_ratio·K1*, d_ff = ff·d̂,
-    then BSMC. ``fa, ha``: FLS 1 packed (:func:`pack_fls`), ``fb, hb``: FLS 2. The observer's state in ``obs`` changes only when the whole sample succeeds."""
+    then BSMC. ``fa, ha``: FLS 1 packed (:func:`pack_fls`), ``fb, hb``: FLS 2. The observer's
+    state in ``obs`` changes only when the whole sample succeeds."""
     if not _finite_inputs(q, qd, p, q_d, qd_d, qdd_d):
         return BAD_INPUT
     state, out, rec = work[W_STATE:W_STATE + N_STATE], work[W_OUT:W_OUT + N_OUT], work[W_REC:W_REC + N_REC]

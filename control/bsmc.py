@@ -149,10 +149,10 @@ class BSMC(Controller):
         self._zero = np.zeros(3)
         # one work array for the compiled step (_fused_kernel); the blocks are views into it
         self._work = np.zeros((_f.N_WORK, 3))
-        self._state = self._work[_f.W_STATE:_f.W_STATE + _k.N_STATE]
-        self._out = self._work[_f.W_OUT:_f.W_OUT + _k.N_OUT]
-        self._rec = self._work[_f.W_REC:_f.W_REC + _f.N_REC]
-        self._obs = self._work[_f.W_OBS:_f.W_OBS + _f.N_OBS]
+        self._state = self._work[_f.WORK.slice("STATE")]
+        self._out = self._work[_f.WORK.slice("OUT")]
+        self._rec = self._work[_f.WORK.slice("REC")]
+        self._obs = self._work[_f.WORK.slice("OBS")]
         self._cfg = np.zeros(_f.N_CFG)
         self.reset()
 

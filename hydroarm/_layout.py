@@ -21,6 +21,7 @@ The offsets end up inside compiled code, so this file is part of the numba cache
 from __future__ import annotations
 
 from collections.abc import Mapping
+from itertools import pairwise
 from types import ModuleType
 
 __all__ = ["Layout", "check_constants", "layout"]
@@ -67,7 +68,7 @@ class Layout(Mapping):
     def overlaps(self) -> list[tuple[str, str]]:
         """Pairs of blocks that share an entry (none for a layout built by :func:`layout`)."""
         spans = sorted((self.offsets[n], self.offsets[n] + self.widths[n], n) for n in self.offsets)
-        return [(a, b) for (_, end_a, a), (start_b, _, b) in zip(spans, spans[1:]) if start_b < end_a]
+        return [(a, b) for (_, end_a, a), (start_b, _, b) in pairwise(spans) if start_b < end_a]
 
     def __repr__(self) -> str:
         body = ", ".join(f"{n}={self.offsets[n]}" + (f"+{w}" if (w := self.widths[n]) > 1 else "")
@@ -99,7 +100,7 @@ def check_constants(module: ModuleType, lay: Layout, prefix: str, size: str | No
         problems.append(f"{module.__name__}.{prefix}{name} = {values[name]} is not a block of its layout {lay!r}")
     # the entries each constant claims (its block's width; 1 for a constant outside the layout)
     spans = sorted((v, v + lay.widths.get(n, 1), n) for n, v in values.items())
-    for (start_a, end_a, a), (start_b, _, b) in zip(spans, spans[1:]):
+    for (start_a, end_a, a), (start_b, _, b) in pairwise(spans):
         if start_b < end_a:
             problems.append(f"{module.__name__}: {prefix}{a} [{start_a}, {end_a}) and {prefix}{b} (at {start_b}) "
                             f"overlap")

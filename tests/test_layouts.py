@@ -20,6 +20,7 @@ from hydroarm._layout import Layout, check_constants, layout
 def _layouts():
     from hydroarm.actuators import kernel
     from hydroarm.control import _bsmc_kernel, _fused_kernel
+
     from hydroarm.sim import _rigid
 
     return [

@@ -59,14 +59,15 @@ def pack_model(model) -> np.ndarray:
             raise ValueError(f"compiled dynamics support revolute joints only, joint {i + 1} is {kind}")
         pl = model.jointPlacements[i + 1]
         inert = model.inertias[i + 1]
-        I = inert.inertia
+        inertia = inert.inertia
         b = i * NB
         out[b + B_R:b + B_R + 9] = pl.rotation.reshape(-1)
         out[b + B_P:b + B_P + 3] = pl.translation
         out[b + B_AXIS:b + B_AXIS + 3] = axis / np.linalg.norm(axis)
         out[b + B_MASS] = inert.mass
         out[b + B_COM:b + B_COM + 3] = inert.lever
-        out[b + B_INERTIA:b + B_INERTIA + 6] = [I[0, 0], I[0, 1], I[0, 2], I[1, 1], I[1, 2], I[2, 2]]
+        out[b + B_INERTIA:b + B_INERTIA + 6] = [inertia[0, 0], inertia[0, 1], inertia[0, 2], inertia[1, 1],
+                                                          inertia[1, 2], inertia[2, 2]]
     out[G_GRAVITY:G_GRAVITY + 3] = model.gravity.linear
     return out
 

@@ -63,7 +63,7 @@ def pressure_derivatives(acts, q, qd, p, u):
     y, ja = positions(acts, q)
     ps, pr = acts.supply.supply_pressure, acts.supply.return_pressure
     out = np.empty(6)
-    for i, (act, valve) in enumerate(zip(acts.actuators, acts.valves)):
+    for i, (act, valve) in enumerate(zip(acts.actuators, acts.valves, strict=True)):
         p1, p2 = p[2 * i], p[2 * i + 1]
         yd = ja[i] * qd[i]
         v1 = act.dead_volume_1 + act.area_1 * max(y[i] - act.position_min, 0.0)

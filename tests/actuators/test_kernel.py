@@ -166,7 +166,7 @@ def test_asymmetric_chambers_reach_the_controllers_kernel(rng):
         sign = rng.choice([-1.0, 1.0], 3)
         actuator_terms(q, p, prm, plant.xi_floor_pressure, sign, out)
         y, ja = ref_eq.positions(plant, q)
-        for i, (act, valve) in enumerate(zip(plant.actuators, plant.valves)):
+        for i, (act, valve) in enumerate(zip(plant.actuators, plant.valves, strict=True)):
             v1 = act.dead_volume_1 + act.area_1 * (y[i] - act.position_min)
             v2 = act.dead_volume_2 + act.area_2 * (act.position_max - y[i])
             k1, k2 = beta * act.area_1 / v1, beta * act.area_2 / v2

@@ -60,8 +60,10 @@ def test_a_finite_state_past_a_bound_is_caught_and_named(j, side):
         _check(x, 0.25)
 
 
-@pytest.mark.parametrize(("j", "value", "what"), [(5, 30.0, "joint 3 velocity 30 [rad/s] is past the bound ±20 [rad/s]"),
-                                                  (10, -1.5e8, "chamber pressure P1_3 = -1.5e+08 [Pa] is past the bound")])
+@pytest.mark.parametrize(("j", "value", "what"), [
+    (5, 30.0, "joint 3 velocity 30 [rad/s] is past the bound ±20 [rad/s]"),
+    (10, -1.5e8, "chamber pressure P1_3 = -1.5e+08 [Pa] is past the bound ±1e+08 [Pa]"),
+])
 def test_a_finite_state_past_a_bound_stops_the_run(monkeypatch, j, value, what):
     """The run loop checks every sample with the right bounds: the plant is made to land one
     state entry past its bound after the step of sample 10; the run stops there, naming it."""

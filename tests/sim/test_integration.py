@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from itertools import pairwise
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -9,7 +11,6 @@ from hydroarm.actuators import ArmActuators
 
 from hydroarm.arm import load_arm
 from hydroarm.sim.plant import Plant, integrate_reference, rk4_rigid
-
 from tests.actuators import reference as ref_eq
 from tests.sim.pinocchio_plant import PinocchioPlant
 
@@ -85,8 +86,8 @@ def test_rk4_is_fourth_order():
     scale = np.concatenate([np.ones(6), np.full(6, 1e-6)])
     xs = [rk4_final(soft, x0, dt) * scale for dt in (5e-4, 2.5e-4, 1.25e-4, 6.25e-5)]
     assert np.abs(xs[-1][:3] - x0[:3]).max() > 0.05  # the arm really moved
-    diffs = [np.abs(a - b).max() for a, b in zip(xs, xs[1:])]
-    ratios = [d0 / d1 for d0, d1 in zip(diffs, diffs[1:])]
+    diffs = [np.abs(a - b).max() for a, b in pairwise(xs)]
+    ratios = [d0 / d1 for d0, d1 in pairwise(diffs)]
     assert all(13.0 < r < 19.0 for r in ratios), (diffs, ratios)
 
 
@@ -122,8 +123,9 @@ def test_rigid_arm_conserves_energy():
     assert abs(energy(q, v) - e0) / abs(e0) <= 1e-6
 
 
-def test_compiled_torques_equal_numpy_reference(plant, rng=np.random.default_rng(3)):
+def test_compiled_torques_equal_numpy_reference(plant):
     """Actuator, friction and end-stop torques: numba kernel vs the numpy reference, incl. past the stops."""
+    rng = np.random.default_rng(3)
     lo, hi = plant.arm.lower_limits, plant.arm.upper_limits
     for _ in range(200):
         x = np.zeros(plant.n)

@@ -8,7 +8,6 @@ from hydroarm.urdf import path
 
 from hydroarm.arm import example_robot_urdf, load_arm
 from hydroarm.sim import _rigid
-
 from tests.sim.pinocchio_plant import PinocchioPlant
 
 ARMS = {

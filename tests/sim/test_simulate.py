@@ -10,7 +10,6 @@ import pytest
 from hydroarm.arm import load_arm
 from hydroarm.errors import SimulationDiverged
 from hydroarm.sim import load_result, load_scenario, simulate
-
 from tests.actuators import reference as ref_eq
 
 from .helpers import JointPD, ProfileCommand
