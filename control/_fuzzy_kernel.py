@@ -44,19 +44,6 @@ def _membership(x: float, a: float, b: float, c: float, left_shoulder: bool, rig
     return (c - x) / (c - b)
 
 
-@njit(cache=True, inline="always")
-def _aggregated(y, active, na, trio, strength):
-    """The aggregated output membership at y: max over the ``na`` active rules of min(strength,
-    output triangle) (Mamdani max–min)."""
-    mu = 0.0
-    for i in range(na):
-        k = active[i]
-        m = _clipped(y, trio[k, 0], trio[k, 1], trio[k, 2], strength[k])
-        if m > mu:
-            mu = m
-    return mu
-
-
 @njit(cache=True, fastmath=False)
 def _clipped(y: float, a: float, b: float, c: float, h: float) -> float:
     """min(h, tri(y)) for a plain (non-shoulder) triangle."""
@@ -150,20 +137,27 @@ def _centroid(strength: np.ndarray, trio: np.ndarray, lo: float, hi: float) -> f
             p[r + 1] = p[r]
             r -= 1
         p[r + 1] = key
+    # the aggregated membership max_k min(strength, tri_k) at each point (p[0] <= lo < hi), and
+    # the trapezoids between successive distinct points
     area = 0.0
     moment = 0.0
-    y0 = p[0]
-    mu0 = _aggregated(y0, active, na, trio, strength)
-    for q in range(1, npts):
+    y0 = mu0 = 0.0
+    for q in range(npts):
         y1 = p[q]
-        if y1 <= y0:
+        if q > 0 and y1 <= y0:
             continue
         if y1 > hi:
             break
-        mu1 = _aggregated(y1, active, na, trio, strength)
-        d = y1 - y0
-        area += 0.5 * d * (mu0 + mu1)
-        moment += d * (mu0 * (2.0 * y0 + y1) + mu1 * (y0 + 2.0 * y1)) / 6.0
+        mu1 = 0.0
+        for i in range(na):
+            k = active[i]
+            m = _clipped(y1, trio[k, 0], trio[k, 1], trio[k, 2], strength[k])
+            if m > mu1:
+                mu1 = m
+        if q > 0:
+            d = y1 - y0
+            area += 0.5 * d * (mu0 + mu1)
+            moment += d * (mu0 * (2.0 * y0 + y1) + mu1 * (y0 + 2.0 * y1)) / 6.0
         y0 = y1
         mu0 = mu1
     if area <= 0.0:

@@ -165,7 +165,7 @@ def _gain(M: np.ndarray, alpha: float) -> np.ndarray:
     return L
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _relax(x, target, L, dt, exact):
     """x after one period dt of ẋ = −L (x − target) with the target held: exactly (matrix
     exponential, ``exact``) or by implicit Euler, (I + dt L) x⁺ = x + dt L target."""
