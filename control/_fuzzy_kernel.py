@@ -137,18 +137,14 @@ def _centroid(strength: np.ndarray, trio: np.ndarray, lo: float, hi: float) -> f
             p[r + 1] = p[r]
             r -= 1
         p[r + 1] = key
+    # the aggregated membership max_k min(strength, tri_k) at each point (p[0] <= lo < hi), and
+    # the trapezoids between successive distinct points
     area = 0.0
     moment = 0.0
-    y0 = p[0]
-    mu0 = 0.0
-    for i in range(na):
-        k = active[i]
-        m = _clipped(y0, trio[k, 0], trio[k, 1], trio[k, 2], strength[k])
-        if m > mu0:
-            mu0 = m
-    for q in range(1, npts):
+    y0 = mu0 = 0.0
+    for q in range(npts):
         y1 = p[q]
-        if y1 <= y0:
+        if q > 0 and y1 <= y0:
             continue
         if y1 > hi:
             break
@@ -158,9 +154,10 @@ def _centroid(strength: np.ndarray, trio: np.ndarray, lo: float, hi: float) -> f
             m = _clipped(y1, trio[k, 0], trio[k, 1], trio[k, 2], strength[k])
             if m > mu1:
                 mu1 = m
-        d = y1 - y0
-        area += 0.5 * d * (mu0 + mu1)
-        moment += d * (mu0 * (2.0 * y0 + y1) + mu1 * (y0 + 2.0 * y1)) / 6.0
+        if q > 0:
+            d = y1 - y0
+            area += 0.5 * d * (mu0 + mu1)
+            moment += d * (mu0 * (2.0 * y0 + y1) + mu1 * (y0 + 2.0 * y1)) / 6.0
         y0 = y1
         mu0 = mu1
     if area <= 0.0:

@@ -44,6 +44,7 @@ import math
 import numpy as np
 from numba import njit
 
+from hydroarm.sim._rigid import N_WS
 from hydroarm.sim._rk4 import derivative
 
 __all__ = ["EVENT_RESOLUTION", "N_STATS", "TABLEAUX", "hold", "one_step"]
@@ -236,7 +237,7 @@ def hold(x, u, T, prm, fric, spool, body, A, E, error_order, beta, atol, rtol, h
     tau = np.empty(3)
     qdd = np.empty(3)
     dh = np.empty(m - 6)
-    ws = np.zeros(66)
+    ws = np.zeros(N_WS)
     alpha = 1.0 / (error_order + 1.0) - 0.75 * beta
     derivative(x, u, prm, fric, spool, body, K[0], qs, vs, tau, dh, qdd, ws)
     stats[S_RHS] += 1.0
@@ -337,7 +338,7 @@ def one_step(x, u, h, prm, fric, spool, body, A, E, xn, err):
     tau = np.empty(3)
     qdd = np.empty(3)
     dh = np.empty(m - 6)
-    ws = np.zeros(66)
+    ws = np.zeros(N_WS)
     derivative(x, u, prm, fric, spool, body, K[0], qs, vs, tau, dh, qdd, ws)
     _step(x, u, h, A, E, K, xn, err, prm, fric, spool, body, qs, vs, tau, dh, qdd, ws)
 

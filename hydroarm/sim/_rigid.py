@@ -12,7 +12,8 @@ It is tested against ``pin.aba``, ``pin.crba`` and ``pin.rnea`` at random states
 
 Layout of ``body`` (float64): joint i (0, 1, 2) at ``i*NB``: R of its placement (9, row-major),
 translation p (3), unit axis (3), mass (1), centre of mass (3), inertia about the COM
-(xx, xy, xz, yy, yz, zz); then gravity (3) at ``3*NB``.
+(xx, xy, xz, yy, yz, zz); then gravity (3) at ``3*NB`` (declared once as :data:`JOINT` and
+:data:`TAIL`, the scratch memory as :data:`WORKSPACE`).
 """
 
 from __future__ import annotations
@@ -22,8 +23,23 @@ import math
 import numpy as np
 from numba import njit
 
-NB = 25
-N_BODY = 3 * NB + 3
+from hydroarm._layout import layout
+
+#: One joint's block of ``body``.
+JOINT = layout(("R", 9), ("P", 3), ("AXIS", 3), ("MASS", 1), ("COM", 3), ("INERTIA", 6))
+NB = JOINT.size
+B_R, B_P, B_AXIS, B_MASS = JOINT["R"], JOINT["P"], JOINT["AXIS"], JOINT["MASS"]
+B_COM, B_INERTIA = JOINT["COM"], JOINT["INERTIA"]
+#: After the three joints' blocks: gravity.
+TAIL = layout(("GRAVITY", 3), base=3 * NB)
+G_GRAVITY = TAIL["GRAVITY"]
+N_BODY = TAIL.end
+#: Scratch memory of :func:`forward_dynamics_ws`: rotations, spatial forces, M, C q̇ + G, one
+#: column of M and zeros.
+WORKSPACE = layout(("RS", 27), ("F", 18), ("M", 9), ("NLE", 3), ("COL", 3), ("ZERO", 3))
+WS_RS, WS_F, WS_M, WS_NLE = WORKSPACE["RS"], WORKSPACE["F"], WORKSPACE["M"], WORKSPACE["NLE"]
+WS_COL, WS_ZERO = WORKSPACE["COL"], WORKSPACE["ZERO"]
+N_WS = WORKSPACE.size
 
 
 def pack_model(model) -> np.ndarray:
@@ -43,15 +59,16 @@ def pack_model(model) -> np.ndarray:
             raise ValueError(f"compiled dynamics support revolute joints only, joint {i + 1} is {kind}")
         pl = model.jointPlacements[i + 1]
         inert = model.inertias[i + 1]
-        Ic = inert.inertia  # rotational inertia about the centre of mass
+        inertia = inert.inertia
         b = i * NB
-        out[b:b + 9] = pl.rotation.reshape(-1)
-        out[b + 9:b + 12] = pl.translation
-        out[b + 12:b + 15] = axis / np.linalg.norm(axis)
-        out[b + 15] = inert.mass
-        out[b + 16:b + 19] = inert.lever
-        out[b + 19:b + 25] = [Ic[0, 0], Ic[0, 1], Ic[0, 2], Ic[1, 1], Ic[1, 2], Ic[2, 2]]
-    out[3 * NB:3 * NB + 3] = model.gravity.linear
+        out[b + B_R:b + B_R + 9] = pl.rotation.reshape(-1)
+        out[b + B_P:b + B_P + 3] = pl.translation
+        out[b + B_AXIS:b + B_AXIS + 3] = axis / np.linalg.norm(axis)
+        out[b + B_MASS] = inert.mass
+        out[b + B_COM:b + B_COM + 3] = inert.lever
+        out[b + B_INERTIA:b + B_INERTIA + 6] = [inertia[0, 0], inertia[0, 1], inertia[0, 2], inertia[1, 1],
+                                                          inertia[1, 2], inertia[2, 2]]
+    out[G_GRAVITY:G_GRAVITY + 3] = model.gravity.linear
     return out
 
 
@@ -61,11 +78,42 @@ def _cross(a0, a1, a2, b0, b1, b2):
 
 
 @njit(cache=True, inline="always")
+def _motion_to_child(R, p0, p1, p2, w0, w1, w2, l0, l1, l2):
+    """A parent's spatial motion (angular w, linear l at its origin) moved to the child joint's
+    origin p and expressed in the child frame: (Rᵀ w, Rᵀ (l + w × p))."""
+    x0, x1, x2 = _cross(w0, w1, w2, p0, p1, p2)
+    u0, u1, u2 = l0 + x0, l1 + x1, l2 + x2
+    return (R[0, 0] * w0 + R[1, 0] * w1 + R[2, 0] * w2,
+            R[0, 1] * w0 + R[1, 1] * w1 + R[2, 1] * w2,
+            R[0, 2] * w0 + R[1, 2] * w1 + R[2, 2] * w2,
+            R[0, 0] * u0 + R[1, 0] * u1 + R[2, 0] * u2,
+            R[0, 1] * u0 + R[1, 1] * u1 + R[2, 1] * u2,
+            R[0, 2] * u0 + R[1, 2] * u1 + R[2, 2] * u2)
+
+
+@njit(cache=True, inline="always")
+def _inertia_times(body, b, l0, l1, l2, w0, w1, w2):
+    """Body block b's spatial inertia times the motion (linear l, angular w) in its frame:
+    (m (l − c × w), I_c w + c × m (l − c × w))."""
+    m = body[b + B_MASS]
+    cx, cy, cz = body[b + B_COM], body[b + B_COM + 1], body[b + B_COM + 2]
+    n = b + B_INERTIA
+    Ixx, Ixy, Ixz, Iyy, Iyz, Izz = body[n], body[n + 1], body[n + 2], body[n + 3], body[n + 4], body[n + 5]
+    k0, k1, k2 = _cross(cx, cy, cz, w0, w1, w2)
+    fa0, fa1, fa2 = m * (l0 - k0), m * (l1 - k1), m * (l2 - k2)
+    k0, k1, k2 = _cross(cx, cy, cz, fa0, fa1, fa2)
+    return (fa0, fa1, fa2,
+            Ixx * w0 + Ixy * w1 + Ixz * w2 + k0,
+            Ixy * w0 + Iyy * w1 + Iyz * w2 + k1,
+            Ixz * w0 + Iyz * w1 + Izz * w2 + k2)
+
+
+@njit(cache=True, inline="always")
 def _force_to_parent(body, i, Rs, f):
     """f[i − 1] += body i's spatial force f[i] expressed in its parent's frame (backward pass)."""
     b = i * NB
     R = Rs[i]
-    p0, p1, p2 = body[b + 9], body[b + 10], body[b + 11]
+    p0, p1, p2 = body[b + B_P], body[b + B_P + 1], body[b + B_P + 2]
     r0 = R[0, 0] * f[i, 0] + R[0, 1] * f[i, 1] + R[0, 2] * f[i, 2]
     r1 = R[1, 0] * f[i, 0] + R[1, 1] * f[i, 1] + R[1, 2] * f[i, 2]
     r2 = R[2, 0] * f[i, 0] + R[2, 1] * f[i, 1] + R[2, 2] * f[i, 2]
@@ -81,6 +129,17 @@ def _force_to_parent(body, i, Rs, f):
     f[i - 1, 5] += n2 + k2
 
 
+@njit(cache=True, inline="always")
+def _backward(body, Rs, f, out):
+    """out[i] ← the joint-axis component of body i's force, for i = 2, 1, 0, each body's force
+    passed on to its parent (the RNEA's backward pass)."""
+    for i in range(2, -1, -1):
+        b = i * NB
+        out[i] = body[b + B_AXIS] * f[i, 3] + body[b + B_AXIS + 1] * f[i, 4] + body[b + B_AXIS + 2] * f[i, 5]
+        if i > 0:
+            _force_to_parent(body, i, Rs, f)
+
+
 @njit(cache=True)
 def rnea(body, q, v, a, gravity, tau):
     """tau (3,) ← M(q) a + C(q, v) v + [G(q) if gravity] (Pinocchio's RNEA, in body frames)."""
@@ -90,7 +149,7 @@ def rnea(body, q, v, a, gravity, tau):
 @njit(cache=True)
 def _rnea(body, q, v, a, gravity, tau, Rs, f):
     """:func:`rnea` with its workspace passed in: Rs (3, 3, 3) rotations, f (3, 6) forces."""
-    g = 3 * NB
+    g = G_GRAVITY
     w0 = w1 = w2 = 0.0  # parent angular velocity
     l0 = l1 = l2 = 0.0  # parent linear velocity
     dw0 = dw1 = dw2 = 0.0
@@ -100,7 +159,7 @@ def _rnea(body, q, v, a, gravity, tau, Rs, f):
         dl0 = dl1 = dl2 = 0.0
     for i in range(3):
         b = i * NB
-        ax0, ax1, ax2 = body[b + 12], body[b + 13], body[b + 14]
+        ax0, ax1, ax2 = body[b + B_AXIS], body[b + B_AXIS + 1], body[b + B_AXIS + 2]
         # rotation about the axis by q_i (Rodrigues), then R = R_place · R_joint
         c, s = math.cos(q[i]), math.sin(q[i])
         t = 1.0 - c
@@ -114,29 +173,15 @@ def _rnea(body, q, v, a, gravity, tau, Rs, f):
         J21 = t * ax1 * ax2 + s * ax0
         J22 = c + t * ax2 * ax2
         for r in range(3):
-            P0, P1, P2 = body[b + 3 * r], body[b + 3 * r + 1], body[b + 3 * r + 2]
+            P0, P1, P2 = body[b + B_R + 3 * r], body[b + B_R + 3 * r + 1], body[b + B_R + 3 * r + 2]
             Rs[i, r, 0] = P0 * J00 + P1 * J10 + P2 * J20
             Rs[i, r, 1] = P0 * J01 + P1 * J11 + P2 * J21
             Rs[i, r, 2] = P0 * J02 + P1 * J12 + P2 * J22
         R = Rs[i]
-        p0, p1, p2 = body[b + 9], body[b + 10], body[b + 11]
-        # parent motion moved to this joint's origin, expressed in the child frame (Rᵀ)
-        x0, x1, x2 = _cross(w0, w1, w2, p0, p1, p2)
-        u0, u1, u2 = l0 + x0, l1 + x1, l2 + x2
-        y0, y1, y2 = _cross(dw0, dw1, dw2, p0, p1, p2)
-        e0, e1, e2 = dl0 + y0, dl1 + y1, dl2 + y2
-        nw0 = R[0, 0] * w0 + R[1, 0] * w1 + R[2, 0] * w2
-        nw1 = R[0, 1] * w0 + R[1, 1] * w1 + R[2, 1] * w2
-        nw2 = R[0, 2] * w0 + R[1, 2] * w1 + R[2, 2] * w2
-        nl0 = R[0, 0] * u0 + R[1, 0] * u1 + R[2, 0] * u2
-        nl1 = R[0, 1] * u0 + R[1, 1] * u1 + R[2, 1] * u2
-        nl2 = R[0, 2] * u0 + R[1, 2] * u1 + R[2, 2] * u2
-        ndw0 = R[0, 0] * dw0 + R[1, 0] * dw1 + R[2, 0] * dw2
-        ndw1 = R[0, 1] * dw0 + R[1, 1] * dw1 + R[2, 1] * dw2
-        ndw2 = R[0, 2] * dw0 + R[1, 2] * dw1 + R[2, 2] * dw2
-        ndl0 = R[0, 0] * e0 + R[1, 0] * e1 + R[2, 0] * e2
-        ndl1 = R[0, 1] * e0 + R[1, 1] * e1 + R[2, 1] * e2
-        ndl2 = R[0, 2] * e0 + R[1, 2] * e1 + R[2, 2] * e2
+        p0, p1, p2 = body[b + B_P], body[b + B_P + 1], body[b + B_P + 2]
+        # parent velocity and acceleration moved to this joint's origin, in the child frame
+        nw0, nw1, nw2, nl0, nl1, nl2 = _motion_to_child(R, p0, p1, p2, w0, w1, w2, l0, l1, l2)
+        ndw0, ndw1, ndw2, ndl0, ndl1, ndl2 = _motion_to_child(R, p0, p1, p2, dw0, dw1, dw2, dl0, dl1, dl2)
         qd, qdd = v[i], a[i]
         sw0, sw1, sw2 = ax0 * qd, ax1 * qd, ax2 * qd  # S q̇ (angular)
         w0, w1, w2 = nw0 + sw0, nw1 + sw1, nw2 + sw2
@@ -146,38 +191,20 @@ def _rnea(body, q, v, a, gravity, tau, Rs, f):
         dw0, dw1, dw2 = ndw0 + ax0 * qdd + c0, ndw1 + ax1 * qdd + c1, ndw2 + ax2 * qdd + c2
         c0, c1, c2 = _cross(l0, l1, l2, sw0, sw1, sw2)
         dl0, dl1, dl2 = ndl0 + c0, ndl1 + c1, ndl2 + c2
-        # f = I a + v ×* (I v); I (lin, ang) = (m (lin − c×ang), Ic ang + m c × (lin − c×ang))
-        m = body[b + 15]
-        cx, cy, cz = body[b + 16], body[b + 17], body[b + 18]
-        Ixx, Ixy, Ixz = body[b + 19], body[b + 20], body[b + 21]
-        Iyy, Iyz, Izz = body[b + 22], body[b + 23], body[b + 24]
-        k0, k1, k2 = _cross(cx, cy, cz, dw0, dw1, dw2)
-        fa0, fa1, fa2 = m * (dl0 - k0), m * (dl1 - k1), m * (dl2 - k2)
-        k0, k1, k2 = _cross(cx, cy, cz, fa0, fa1, fa2)
-        fb0 = Ixx * dw0 + Ixy * dw1 + Ixz * dw2 + k0
-        fb1 = Ixy * dw0 + Iyy * dw1 + Iyz * dw2 + k1
-        fb2 = Ixz * dw0 + Iyz * dw1 + Izz * dw2 + k2
-        k0, k1, k2 = _cross(cx, cy, cz, w0, w1, w2)
-        ha0, ha1, ha2 = m * (l0 - k0), m * (l1 - k1), m * (l2 - k2)
-        k0, k1, k2 = _cross(cx, cy, cz, ha0, ha1, ha2)
-        hb0 = Ixx * w0 + Ixy * w1 + Ixz * w2 + k0
-        hb1 = Ixy * w0 + Iyy * w1 + Iyz * w2 + k1
-        hb2 = Ixz * w0 + Iyz * w1 + Izz * w2 + k2
+        # f = I a + v ×* (I v)
+        fa0, fa1, fa2, fb0, fb1, fb2 = _inertia_times(body, b, dl0, dl1, dl2, dw0, dw1, dw2)
+        ha0, ha1, ha2, hb0, hb1, hb2 = _inertia_times(body, b, l0, l1, l2, w0, w1, w2)
         k0, k1, k2 = _cross(w0, w1, w2, ha0, ha1, ha2)
         f[i, 0], f[i, 1], f[i, 2] = fa0 + k0, fa1 + k1, fa2 + k2
         k0, k1, k2 = _cross(w0, w1, w2, hb0, hb1, hb2)
         j0, j1, j2 = _cross(l0, l1, l2, ha0, ha1, ha2)
         f[i, 3], f[i, 4], f[i, 5] = fb0 + k0 + j0, fb1 + k1 + j1, fb2 + k2 + j2
-    for i in range(2, -1, -1):
-        b = i * NB
-        tau[i] = body[b + 12] * f[i, 3] + body[b + 13] * f[i, 4] + body[b + 14] * f[i, 5]
-        if i > 0:
-            _force_to_parent(body, i, Rs, f)
+    _backward(body, Rs, f, tau)
 
 
 def workspace() -> np.ndarray:
     """Scratch memory for :func:`forward_dynamics_ws` (allocate once, reuse)."""
-    return np.zeros(27 + 18 + 9 + 12)
+    return np.zeros(N_WS)
 
 
 @njit(cache=True)
@@ -193,54 +220,32 @@ def _mass_column(body, j, Rs, col, f):
                 f[i, k] = 0.0
             continue
         b = i * NB
-        ax0, ax1, ax2 = body[b + 12], body[b + 13], body[b + 14]
+        ax0, ax1, ax2 = body[b + B_AXIS], body[b + B_AXIS + 1], body[b + B_AXIS + 2]
         if i > j:
-            R = Rs[i]
-            p0, p1, p2 = body[b + 9], body[b + 10], body[b + 11]
-            y0, y1, y2 = _cross(dw0, dw1, dw2, p0, p1, p2)
-            e0, e1, e2 = dl0 + y0, dl1 + y1, dl2 + y2
-            ndw0 = R[0, 0] * dw0 + R[1, 0] * dw1 + R[2, 0] * dw2
-            ndw1 = R[0, 1] * dw0 + R[1, 1] * dw1 + R[2, 1] * dw2
-            ndw2 = R[0, 2] * dw0 + R[1, 2] * dw1 + R[2, 2] * dw2
-            dl0 = R[0, 0] * e0 + R[1, 0] * e1 + R[2, 0] * e2
-            dl1 = R[0, 1] * e0 + R[1, 1] * e1 + R[2, 1] * e2
-            dl2 = R[0, 2] * e0 + R[1, 2] * e1 + R[2, 2] * e2
-            dw0, dw1, dw2 = ndw0, ndw1, ndw2
+            p0, p1, p2 = body[b + B_P], body[b + B_P + 1], body[b + B_P + 2]
+            dw0, dw1, dw2, dl0, dl1, dl2 = _motion_to_child(Rs[i], p0, p1, p2, dw0, dw1, dw2, dl0, dl1, dl2)
         else:  # i == j: the unit acceleration of this joint
             dw0, dw1, dw2 = ax0, ax1, ax2
-        m = body[b + 15]
-        cx, cy, cz = body[b + 16], body[b + 17], body[b + 18]
-        Ixx, Ixy, Ixz = body[b + 19], body[b + 20], body[b + 21]
-        Iyy, Iyz, Izz = body[b + 22], body[b + 23], body[b + 24]
-        k0, k1, k2 = _cross(cx, cy, cz, dw0, dw1, dw2)
-        fa0, fa1, fa2 = m * (dl0 - k0), m * (dl1 - k1), m * (dl2 - k2)
-        k0, k1, k2 = _cross(cx, cy, cz, fa0, fa1, fa2)
-        f[i, 0], f[i, 1], f[i, 2] = fa0, fa1, fa2
-        f[i, 3] = Ixx * dw0 + Ixy * dw1 + Ixz * dw2 + k0
-        f[i, 4] = Ixy * dw0 + Iyy * dw1 + Iyz * dw2 + k1
-        f[i, 5] = Ixz * dw0 + Iyz * dw1 + Izz * dw2 + k2
-    for i in range(2, -1, -1):
-        b = i * NB
-        col[i] = body[b + 12] * f[i, 3] + body[b + 13] * f[i, 4] + body[b + 14] * f[i, 5]
-        if i > 0:
-            _force_to_parent(body, i, Rs, f)
+        f[i, 0], f[i, 1], f[i, 2], f[i, 3], f[i, 4], f[i, 5] = _inertia_times(body, b, dl0, dl1, dl2,
+                                                                              dw0, dw1, dw2)
+    _backward(body, Rs, f, col)
 
 
 @njit(cache=True)
 def forward_dynamics(body, q, v, tau, qdd):
     """qdd (3,) ← M⁻¹ (τ − C q̇ − G): RNEA for C q̇ + G, :func:`_mass_column` for M."""
-    forward_dynamics_ws(body, q, v, tau, qdd, np.zeros(27 + 18 + 9 + 12))
+    forward_dynamics_ws(body, q, v, tau, qdd, np.zeros(N_WS))
 
 
 @njit(cache=True)
 def forward_dynamics_ws(body, q, v, tau, qdd, ws):
     """:func:`forward_dynamics` with its scratch memory ``ws`` (:func:`workspace`) passed in."""
-    Rs = ws[0:27].reshape((3, 3, 3))
-    f = ws[27:45].reshape((3, 6))
-    M = ws[45:54].reshape((3, 3))
-    nle = ws[54:57]
-    col = ws[57:60]
-    zero = ws[63:66]
+    Rs = ws[WS_RS:WS_RS + 27].reshape((3, 3, 3))
+    f = ws[WS_F:WS_F + 18].reshape((3, 6))
+    M = ws[WS_M:WS_M + 9].reshape((3, 3))
+    nle = ws[WS_NLE:WS_NLE + 3]
+    col = ws[WS_COL:WS_COL + 3]
+    zero = ws[WS_ZERO:WS_ZERO + 3]
     zero[:] = 0.0
     _rnea(body, q, v, zero, True, nle, Rs, f)  # also leaves the rotations of q in Rs
     for j in range(3):

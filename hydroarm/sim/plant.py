@@ -54,13 +54,9 @@ class Plant:
     the stop pushes back with k δ0 P(δ/δ0) + c w(δ/δ0) q̇_in (``_rk4._stop_torque``), a spring and
     a damper that blend in over the onset depth δ0 so that the torque is C¹ at contact."""
 
-    def __init__(self, arm, actuators, joint_friction=(0.0, 0.0, 0.0), stops: bool = True,
-                 dynamics: str = "compiled") -> None:
-        if dynamics not in ("compiled", "pinocchio"):
-            raise ValueError(f"dynamics must be 'compiled' or 'pinocchio', got {dynamics!r}")
+    def __init__(self, arm, actuators, joint_friction=(0.0, 0.0, 0.0), stops: bool = True) -> None:
         self.arm = arm
-        self.dynamics = dynamics
-        self.body = _rigid.pack_model(arm.model) if dynamics == "compiled" else None
+        self.body = _rigid.pack_model(arm.model)
         self._body_payload = arm.payload_kg
         self.actuators = actuators
         self.prm = np.ascontiguousarray(actuators.packed_params, dtype=np.float64)
@@ -69,13 +65,6 @@ class Plant:
                                     [k, c, STOP_ONSET]])
         self.spool = actuators.n_spool_states > 0
         self.n = 12 + actuators.n_spool_states
-        self._xs = np.zeros(self.n)
-        self._acc = np.zeros(self.n)
-        self._k = np.zeros(self.n)
-        self._dh = np.zeros(self.n - 6)
-        self._qs = np.zeros(3)
-        self._vs = np.zeros(3)
-        self._tau = np.zeros(3)
         self._a1 = np.array([a.area_1 for a in actuators.actuators])
         self._a2 = np.array([a.area_2 for a in actuators.actuators])
         self._limits = np.concatenate([arm.lower_limits, arm.upper_limits]).astype(np.float64)
@@ -92,8 +81,6 @@ class Plant:
         ``"elementary"`` step-size controller. Resets the integration statistics."""
         if method not in INTEGRATORS:
             raise ValueError(f"integrator must be one of {', '.join(INTEGRATORS)}, got {method!r}")
-        if method != "rk4" and self.body is None:
-            raise ValueError(f"integrator {method!r} needs the compiled dynamics (dynamics='compiled')")
         if controller not in ("pi", "elementary"):
             raise ValueError(f"controller must be 'pi' or 'elementary', got {controller!r}")
         if not (0.0 < rtol < 1.0) or not (max_step > 0.0):
@@ -154,9 +141,8 @@ class Plant:
     def set_payload(self, kg: float) -> None:
         """Change the payload at the end effector [kg] (the arm's model and the compiled copy)."""
         self.arm.set_payload(kg)
-        if self.body is not None:
-            self.body = _rigid.pack_model(self.arm.model)
-            self._body_payload = self.arm.payload_kg
+        self.body = _rigid.pack_model(self.arm.model)
+        self._body_payload = self.arm.payload_kg
 
     def initial_state(self, q, qd, hold_torque=None) -> np.ndarray:
         """A state at (q, q̇) with chamber pressures that hold ``hold_torque`` (default: gravity)."""
@@ -170,31 +156,16 @@ class Plant:
 
     def torques(self, x) -> np.ndarray:
         """Joint torques of the actuators minus joint friction and end-stop torques [N·m] at x
-        (the compiled kernel; :meth:`torques_reference` is the same in numpy)."""
+        (the compiled kernel)."""
         x = np.ascontiguousarray(x, dtype=np.float64)
         tau = np.empty(3)
         _rk4.evaluate(x, np.zeros(3), self.prm, self.fric, self.spool, np.empty(3), np.empty(3), tau,
                       np.empty(self.n - 6))
         return tau
 
-    def torques_reference(self, x) -> np.ndarray:
-        """:meth:`torques` in plain numpy on the actuator layer's reference implementation."""
-        q, v = np.asarray(x[0:3], float), np.asarray(x[3:6], float)
-        tau = self.actuators.joint_torques_reference(q, v, x[6:12]) - self.fric[0:3] * v
-        k, c, d0 = self.fric[9], self.fric[10], self.fric[11]
-        if k == 0.0:
-            return tau
-        for depth, inward, sign in ((self.fric[3:6] - q, -v, 1.0), (q - self.fric[6:9], v, -1.0)):
-            s = np.maximum(depth, 0.0) / d0
-            spring = np.where(s < 1.0, k * d0 * s * s / 2.0, k * (depth - d0 / 2.0))  # k d0 P(s)
-            weight = np.where(s < 1.0, s * s * (3.0 - 2.0 * s), 1.0)  # w(s)
-            tau += sign * np.where(depth > 0.0, spring + c * weight * inward, 0.0)
-        return tau
-
     def actuator_forces(self, x) -> np.ndarray:
         """x3 = A1 P1 − A2 P2 per actuator [N·m, N·m, N] at state x."""
-        p = x[6:12]
-        return self._a1 * p[0::2] - self._a2 * p[1::2]
+        return self.actuators.actuator_forces(x[6:12])
 
     def acceleration(self, x) -> np.ndarray:
         """q̈ [rad/s²] at state x (ABA with the plant's current payload)."""
@@ -202,14 +173,12 @@ class Plant:
 
     def derivative_compiled(self, x, u) -> np.ndarray:
         """ẋ as the integrators see it (:func:`hydroarm.sim._rk4.derivative`, one compiled call)."""
-        if self.body is None:
-            return self.derivative(x, u)
         if self.arm.payload_kg != self._body_payload:
             self.set_payload(self.arm.payload_kg)
         x = np.ascontiguousarray(x, dtype=np.float64)
         dx = np.empty(self.n)
         _rk4.derivative(x, np.ascontiguousarray(u, dtype=np.float64), self.prm, self.fric, self.spool, self.body, dx,
-                        self._qs, self._vs, self._tau, self._dh, np.empty(3), np.zeros(66))
+                        np.empty(3), np.empty(3), np.empty(3), np.empty(self.n - 6), np.empty(3), np.zeros(_rigid.N_WS))
         return dx
 
     def derivative(self, x, u) -> np.ndarray:
@@ -234,29 +203,14 @@ class Plant:
         """
         u = np.ascontiguousarray(u, dtype=np.float64)
         self._holds += 1
-        if self.body is not None:
-            if self.arm.payload_kg != self._body_payload:  # changed on the arm directly
-                self.set_payload(self.arm.payload_kg)
-            if self.integrator != "rk4":
-                self._hold(x, u, float(dt) * int(substeps))
-                return
-            _rk4.rk4_steps(x, u, float(dt), int(substeps), self.prm, self.fric, self.spool, self.body)
-            self._rk4_steps += int(substeps)
-            self._rk4_dt_min = min(self._rk4_dt_min, float(dt))
+        if self.arm.payload_kg != self._body_payload:  # changed on the arm directly
+            self.set_payload(self.arm.payload_kg)
+        if self.integrator != "rk4":
+            self._hold(x, u, float(dt) * int(substeps))
             return
+        _rk4.rk4_steps(x, u, float(dt), int(substeps), self.prm, self.fric, self.spool, self.body)
         self._rk4_steps += int(substeps)
         self._rk4_dt_min = min(self._rk4_dt_min, float(dt))
-        model, data = self.arm.model, self.arm.data
-        xs, acc, k, dh = self._xs, self._acc, self._k, self._dh
-        qs, vs, tau = self._qs, self._vs, self._tau
-        prm, fric, spool = self.prm, self.fric, self.spool
-        aba = pin.aba
-        advance = _rk4.advance
-        _rk4.begin(x, xs, u, prm, fric, spool, qs, vs, tau, dh)
-        for _ in range(substeps):
-            for s in range(4):
-                a = aba(model, data, qs, vs, tau)
-                advance(s, x, xs, a, dh, acc, k, dt, u, prm, fric, spool, qs, vs, tau)
 
     def _hold(self, x, u, T: float) -> None:
         from hydroarm.errors import SimulationDiverged

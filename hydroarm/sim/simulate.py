@@ -130,7 +130,7 @@ def simulate(scenario, progress: bool = True, viz=False, controller=None, contro
         x = plant.initial_state(sc.initial.q, sc.initial.qd)
     arm = plant.arm
     nominal, nominal_acts = build_nominal(sc)
-    nominal_body = _compiled_body(nominal) if plant.body is not None else None
+    nominal_body = _compiled_body(nominal)
     terms = np.empty((3, 3))
 
     log = {k: np.zeros((N,) if c == 0 else (N, c)) for k, (c, _, _) in SERIES.items()}
@@ -235,12 +235,14 @@ def _compiled_body(nominal):
         return None
 
 
+_STATE_NAMES = ["q1", "q2", "q3", "qd1", "qd2", "qd3", "P1_1", "P2_1", "P1_2", "P2_2", "P1_3", "P2_3"]
+
+
 def _check(x, t, v_bound, p_bound):
     """Raise SimulationDiverged naming what is wrong with x and the bound it crossed (called
     when state_within fails)."""
+    names = _STATE_NAMES + [f"xs{i}" for i in range(len(x) - 12)]
     if not np.isfinite(x).all():
-        bad = ["q1", "q2", "q3", "qd1", "qd2", "qd3", "P1_1", "P2_1", "P1_2", "P2_2", "P1_3", "P2_3"]
-        names = bad + [f"xs{i}" for i in range(len(x) - 12)]
         which = [names[i] for i in np.nonzero(~np.isfinite(x))[0]]
         raise SimulationDiverged(f"t = {t:.4f} [s]: state not finite ({', '.join(which)})")
     v = np.abs(x[3:6]) / np.asarray(v_bound)
@@ -252,9 +254,9 @@ def _check(x, t, v_bound, p_bound):
     p = x[6:12]
     if np.abs(p).max() > p_bound:
         j = int(np.argmax(np.abs(p)))
-        name = f"P{j % 2 + 1}_{j // 2 + 1}"
-        raise SimulationDiverged(f"t = {t:.4f} [s]: chamber pressure {name} = {p[j]:.4g} [Pa] is past the bound "
-                                 f"±{p_bound:.4g} [Pa] ({PRESSURE_BOUND_FACTOR:g} × the relief's cracking pressure)")
+        raise SimulationDiverged(f"t = {t:.4f} [s]: chamber pressure {names[6 + j]} = {p[j]:.4g} [Pa] is past "
+                                 f"the bound ±{p_bound:.4g} [Pa] ({PRESSURE_BOUND_FACTOR:g} × the relief's "
+                                 f"cracking pressure)")
 
 
 def _log_sample(log, k, x, u, q_m, diag, plant, nominal, payload, nominal_body=None, terms=None, nominal_acts=None):
@@ -264,7 +266,7 @@ def _log_sample(log, k, x, u, q_m, diag, plant, nominal, payload, nominal_body=N
     log["p"][k] = x[6:12]
     log["u"][k] = u
     log["payload_kg"][k] = payload
-    if nominal_body is not None:  # (only made for a compiled plant)
+    if nominal_body is not None:  # (None for a nominal arm that is not a 3-joint serial chain)
         # one compiled call: τ, x3 and the true load torque d of Eq. 2 (as the branch below)
         nominal_prm = plant.prm if nominal_acts is None else nominal_acts.packed_params
         sample_terms(x, plant.prm, plant.fric, plant.spool, plant.body, nominal_body, nominal_prm, terms)
