@@ -32,6 +32,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
+import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -40,11 +41,6 @@ import numpy as np
 
 from hydroarm.errors import MachineError, ParameterError, ScenarioError
 from hydroarm.schema import build, field, to_dict
-
-try:
-    import tomllib
-except ModuleNotFoundError:  # Python 3.10
-    import tomli as tomllib
 
 __all__ = ["CylinderJoint", "Hydraulics", "JointFigures", "RotaryJoint", "check_covers", "hydraulics_dict",
            "joint_figures", "load_hydraulics", "read_hydraulics", "to_actuators"]

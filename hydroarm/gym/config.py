@@ -8,17 +8,13 @@ bad value and its unit), built from a dict, a TOML file or keyword overrides
 
 from __future__ import annotations
 
+import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from hydroarm.errors import ScenarioError
 from hydroarm.schema import apply_overrides, build, field, to_dict
-
-try:
-    import tomllib
-except ModuleNotFoundError:  # Python 3.10
-    import tomli as tomllib
 
 __all__ = ["EnvConfig", "Randomisation", "ReachSection", "RewardWeights", "TASK_DEFAULTS", "make_config"]
 

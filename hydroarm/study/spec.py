@@ -34,6 +34,7 @@ import hashlib
 import itertools
 import json
 import math
+import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -43,11 +44,6 @@ import numpy as np
 
 from hydroarm.errors import ScenarioError
 from hydroarm.schema import build, field
-
-try:
-    import tomllib
-except ModuleNotFoundError:  # Python 3.10
-    import tomli as tomllib
 
 __all__ = ["STUDY_DEFAULTS", "Case", "Study", "load_study"]
 
