@@ -68,6 +68,7 @@ def run_one(task: dict) -> dict:
     res = None
     try:
         sc = load_scenario(task["scenario"], overrides=task["overrides"])
+        row["integrator"] = describe_integrator(sc.integrator)
         try:
             res = simulate(sc, progress=False)
         except SimulationDiverged as exc:
@@ -142,7 +143,15 @@ def param_columns(params: dict) -> dict:
 
 
 FIRST_COLUMNS = ["run_id", "case_id", "case", "scenario", "design", "controller", "seed", "status", "message"]
-TAIL_COLUMNS = ("wall_s", "cpu_s", "worker_pid", "result_dir", "traceback")
+TAIL_COLUMNS = ("integrator", "wall_s", "cpu_s", "worker_pid", "result_dir", "traceback")
+
+
+def describe_integrator(ig) -> str:
+    """The plant integrator of a scenario's ``[integrator]`` section, in words, with its tolerances."""
+    if ig.method == "rk4":
+        return "RK4 at the scenario's fixed dt_plant"
+    return (f"{ig.method.upper()}, rtol {ig.rtol:g}, atol {ig.atol_angle_rad:g} rad / {ig.atol_velocity_rad_s:g} "
+            f"rad/s / {ig.atol_pressure_Pa:g} Pa, max step {ig.max_step:g} s")
 
 
 def table_rows(study: Study, done: dict[str, dict]) -> list[dict]:

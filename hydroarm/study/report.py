@@ -239,6 +239,12 @@ def _read_config(d: Path):
     return build(StudyFile, data)
 
 
+def _integrators(rows) -> str:
+    """One line: the plant integrator(s) and tolerances the runs used (the rows' ``integrator``)."""
+    used = sorted({r.get("integrator") or "not recorded" for r in rows})
+    return "Plant integrator: " + "; ".join(used) + "."
+
+
 def write_report(directory: str | Path, figures_dir: str | Path | None = None, title: str | None = None) -> Path:
     """Write ``report.md`` (and ``figures/*.png``) in a study folder; returns the report's path.
 
@@ -266,6 +272,7 @@ def write_report(directory: str | Path, figures_dir: str | Path | None = None, t
     L += [f"{len(rows)} runs: {len(cases)} cases × {len(controllers)} controllers ({', '.join(controllers)}) "
           f"on {', '.join(sf.scenarios)}. Success: the run completed and `{metric}` ≤ {thr:g}. "
           f"Intervals are 95 % Wilson score intervals.", ""]
+    L += [_integrators(rows), ""]
     swept = _swept(rows, params)
     if swept:
         L += ["Parameters varied: " + ", ".join(f"`{p}` ({_range(rows, p)})" for p in swept) + ".", ""]

@@ -44,12 +44,15 @@ import numpy as np
 
 from hydroarm.errors import ScenarioError
 from hydroarm.schema import build, field
+from hydroarm.sim.plant import DEFAULT_STUDY_INTEGRATOR
 
 __all__ = ["STUDY_DEFAULTS", "Case", "Study", "load_study"]
 
-#: Scenario keys every study run gets unless the study's ``[set]`` (or a parameter) says otherwise,
-#: e.g. ``{"integrator": "dopri5"}`` to give studies their own default integrator.
-STUDY_DEFAULTS: dict[str, Any] = {}
+#: Scenario keys every study run gets unless the study's ``[set]`` (or a parameter) says otherwise:
+#: studies integrate the plant with the error-controlled integrator (docs/integration.md: as
+#: accurate as RK4 at 1e-4 s with about 3× fewer right-hand-side evaluations), at its default
+#: tolerances; ``integrator.method = "rk4"`` in ``[set]`` gives the paper's fixed step.
+STUDY_DEFAULTS: dict[str, Any] = {"integrator.method": DEFAULT_STUDY_INTEGRATOR}
 
 STUDY_DIR = Path(__file__).resolve().parents[1] / "studies"
 DISTRIBUTIONS = ("uniform", "log-uniform", "normal", "integers")
