@@ -38,6 +38,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from hydroarm.actuators.base_actuator import actuator_force
+from hydroarm.actuators.servo_valve import flow_1, flow_2
 
 from hydroarm.errors import MachineError, ParameterError, ScenarioError
 from hydroarm.schema import build, field, to_dict
@@ -335,19 +337,22 @@ class JointFigures:
     ja_range: tuple[float, float]  # [1 or m/rad] min and max of J_a over the range
 
 
-def unloaded_actuator_speeds(a1: float, a2: float, kq: float, umax: float, ps: float, pr: float) -> tuple[float, float]:
-    """(extending, retracting) |ẏ| with no load (A1 P1 = A2 P2), the valve fully open, both
-    orifices turbulent and no leakage.
+def unloaded_actuator_speeds(a1: float, a2: float, kq: float, umax: float, ps: float, pr: float,
+                             pt: float) -> tuple[float, float]:
+    """(extending, retracting) |ẏ| with no load (A1 P1 = A2 P2), the valve fully open and no
+    leakage, through the valve's own flow law (Eq. 11–12, metering edges with transition
+    pressure ``pt``).
 
-    Extending: A1 ẏ = k u sqrt(Ps − P1) and A2 ẏ = k u sqrt(P2 − Pr) (Eq. 11–12); with
-    r = A1/A2 and P2 = r P1 this gives P1 = (Ps + r² Pr)/(1 + r³). Retracting swaps the roles:
-    P2 = r (r² Ps + Pr)/(1 + r³), A2 |ẏ| = k u sqrt(Ps − P2).
+    Extending: A1 ẏ = Q1 = k u sqrt(Ps − P1) and A2 ẏ = Q2 = k u sqrt(P2 − Pr); with r = A1/A2 and
+    P2 = r P1 the turbulent law gives P1 = (Ps + r² Pr)/(1 + r³). Retracting swaps the roles:
+    P2 = r (r² Ps + Pr)/(1 + r³), A2 |ẏ| = |Q2|. (The regularised root equals the turbulent one
+    there: both drops are far above ``pt`` on any practical machine.)
     """
     r = a1 / a2
     p1 = (ps + r * r * pr) / (1.0 + r**3)
-    extend = kq * umax * math.sqrt(max(ps - p1, 0.0)) / a1
+    extend = flow_1(umax, p1, ps, pr, kq, pt) / a1
     p2 = r * (r * r * ps + pr) / (1.0 + r**3)
-    retract = kq * umax * math.sqrt(max(ps - p2, 0.0)) / a2
+    retract = -flow_2(-umax, p2, ps, pr, kq, pt) / a2
     return extend, retract
 
 
@@ -364,11 +369,13 @@ def joint_figures(acts, lower, upper, samples: int = 2001) -> list[JointFigures]
         else:
             ja = np.asarray(acts.linkage.jacobian(np.linspace(lower[i], upper[i], samples)))
         a1, a2 = act.area_1, act.area_2
-        speed = max(unloaded_actuator_speeds(a1, a2, valve.flow_gain, valve.max_command, ps, pr))
+        speed = max(unloaded_actuator_speeds(a1, a2, valve.flow_gain, valve.max_command, ps, pr,
+                                             valve.transition_pressure))
         arm = np.abs(ja)
-        force = max(a1 * ps - a2 * pr, a2 * ps - a1 * pr)
+        force = max(actuator_force(a1, ps, a2, pr), -actuator_force(a1, pr, a2, ps))  # Eq. 8 at stall
         out.append(JointFigures(covered=(float(cover[i, 0]), float(cover[i, 1])),
-                                max_speed=float(speed / arm.min()), max_torque=float(force * arm.max()),
+                                max_speed=float(speed / arm.min()) if arm.min() > 0.0 else math.inf,
+                                max_torque=float(force * arm.max()),
                                 ja_range=(float(ja.min()), float(ja.max()))))
     return out
 

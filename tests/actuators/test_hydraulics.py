@@ -194,13 +194,15 @@ def test_unloaded_speed_is_the_kernels_steady_state():
 
         p1 = brentq(lambda p1: residual(p1, speed_for(p1))[1], 2.1e5, (ps - 1e5) * a2 / a1, xtol=1e-7)
         yd = abs(speed_for(p1) * ja[i])
-        extend, retract = unloaded_actuator_speeds(a1, a2, valve.flow_gain, valve.max_command, ps, pr)
+        extend, retract = unloaded_actuator_speeds(a1, a2, valve.flow_gain, valve.max_command, ps, pr,
+                                                   valve.transition_pressure)
         assert yd == pytest.approx(extend if sign > 0 else retract, rel=1e-6), (i, sign)
     lo, hi = [-1.0, -0.3, math.radians(40.0)], [1.0, 1.5, math.radians(100.0)]
     figs = joint_figures(acts, lo, hi)
     grid = np.abs(np.asarray(acts.linkage.jacobian(np.linspace(lo[2], hi[2], 100001))))
     c = acts.joint_3
-    fastest = max(unloaded_actuator_speeds(c.area_1, c.area_2, acts.valve_3.flow_gain, 15.0, ps, pr))
+    fastest = max(unloaded_actuator_speeds(c.area_1, c.area_2, acts.valve_3.flow_gain, 15.0, ps, pr,
+                                           acts.valve_3.transition_pressure))
     assert figs[2].max_speed == pytest.approx(fastest / grid.min(), rel=1e-6)
     assert figs[2].max_torque == pytest.approx((c.area_1 * ps - c.area_2 * pr) * grid.max(), rel=1e-6)
     assert figs[0].max_speed == pytest.approx(acts.valve_1.flow_gain * 15.0 * math.sqrt((ps - pr) / 2) / 1.15e-4)

@@ -12,6 +12,8 @@ from hydroarm.arm import load_arm
 from hydroarm.sim import load_scenario, simulate
 from hydroarm.sim.plant import STOP_ONSET, Plant
 
+from ..actuators.reference import plant_torques
+
 
 @pytest.fixture(scope="module")
 def plant():
@@ -55,7 +57,7 @@ def test_compiled_stop_law_equals_the_numpy_reference(plant, rng):
         upper = rng.random(3) < 0.5
         x[0:3] = np.where(upper, plant.fric[6:9] + depth, plant.fric[3:6] - depth)
         x[3:6] = rng.uniform(-4.0, 4.0, 3)
-        np.testing.assert_allclose(plant.torques(x), plant.torques_reference(x), rtol=1e-12, atol=1e-9)
+        np.testing.assert_allclose(plant.torques(x), plant_torques(plant, x), rtol=1e-12, atol=1e-9)
 
 
 @pytest.mark.parametrize("volts, starts, t_end, levels", [

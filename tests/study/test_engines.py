@@ -47,8 +47,8 @@ random.seed = {{ dist = "integers", low = 0, high = 999 }}
 DIVERGING = """
 [[design]]
 name = "absurd"
-grid = { "plant.flow_gain_scale" = [20.0] }
-"""
+grid = { "integrator.method" = ["rk4"], dt_plant = [5e-3], dt_control = [5e-3] }
+"""  # RK4 at 5 ms is far past the oil column's stability limit: every controller diverges at once
 
 TIMING = ("wall_s", "cpu_s", "worker_pid")
 

@@ -30,8 +30,11 @@ threshold = 15.0
 heatmaps = [["plant.flow_gain_scale", "payload.masses_2"]]
 worst = 2
 [[design]]
-grid = { "plant.flow_gain_scale" = [0.7, 1.3, 20.0], "payload.masses" = [[0.0, 10.0], [0.0, 35.0]] }
-"""
+grid = { "plant.flow_gain_scale" = [0.7, 1.3], "payload.masses" = [[0.0, 10.0], [0.0, 35.0]] }
+[[design]]
+name = "unstable"
+grid = { "integrator.method" = ["rk4"], dt_plant = [5e-3], dt_control = [5e-3] }
+"""  # the second design diverges at once (RK4 far past the oil column's stability limit)
 
 
 def test_wilson_matches_scipy(rng):
@@ -76,7 +79,7 @@ def test_report_and_rerun_command(tmp_path, monkeypatch):
     out = tmp_path / "out"
     assert main(["study", "run", str(p), "--out", str(out), "--jobs", "2", "--no-progress", "--report"]) == 0
     rows = load_table(out)
-    assert len(rows) == 2 * 6 * 3
+    assert len(rows) == 2 * 5 * 3  # 2 scenarios × (4 grid cases + 1 unstable) × 3 controllers
     text = (out / "report.md").read_text()
     for section in ("## Success per controller", "## Paired win rates", "## Metric distributions",
                     "## Success against each parameter", "## Heat maps", "## Worst cases"):
