@@ -236,6 +236,17 @@ def command_from_record(rec: np.ndarray) -> Command:
     return c
 
 
+def record_of(cmd) -> np.ndarray | None:
+    """The read-only record (rows :data:`RECORD_ROWS`, shape (8, 3)) a :class:`Command` was made
+    from by :func:`command_from_record`, or None for any other command (a logger copies it in one
+    write instead of one per field)."""
+    u = getattr(cmd, "u", None)
+    base = getattr(u, "base", None)
+    if base is not None and base.shape == (len(RECORD_ROWS), 3) and cmd.diagnostics.s1.base is base:
+        return base
+    return None
+
+
 class Controller(abc.ABC):
     """One control law behind the interface the simulator and the rig loop share.
 

@@ -31,6 +31,7 @@ KERNEL_FILES: tuple[str, ...] = (
     "hydroarm.control._fused_kernel",
     "hydroarm.control._fuzzy_kernel",
     "hydroarm.control.observer",
+    "hydroarm.sensors",
     "hydroarm.sim._rigid",
     "hydroarm.sim._rk4",
 )

@@ -2,7 +2,8 @@
 
 A pressure transducer read by a ``bits``-bit ADC over the sensor's span ``[lo, hi]`` [Pa] has a
 step of ``(hi − lo) / (2**bits − 1)`` (16 bits over 0–250 bar: 38 [Pa], 0.38 [mbar]); values
-outside the span clip to its ends. White noise (std ``noise_Pa``, seeded by the caller) is added
+outside the span clip to its ends (the conversion is
+:func:`hydroarm.sensors.adc_code`). White noise (std ``noise_Pa``, seeded by the caller) is added
 before the conversion, as on a real front end.
 """
 
@@ -14,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from hydroarm.errors import ParameterError
+from hydroarm.sensors import adc_code
 
 __all__ = ["AdcModel"]
 
@@ -45,8 +47,9 @@ class AdcModel:
         p = np.asarray(p, dtype=np.float64)
         if self.noise_Pa and rng is not None:
             p = p + self.noise_Pa * rng.standard_normal(p.shape)
-        top = 2 ** int(self.bits) - 1
-        return np.clip(np.rint((p - self.lo_Pa) / self.lsb_Pa), 0, top).astype(np.int64)
+        top, lo, lsb = float(2 ** int(self.bits) - 1), float(self.lo_Pa), self.lsb_Pa
+        codes = np.array([adc_code(v, lo, lsb, top) for v in p.ravel().tolist()], dtype=np.int64)
+        return codes.reshape(p.shape)
 
     def pressure(self, codes) -> np.ndarray:
         """Pressures [Pa] for ADC codes."""

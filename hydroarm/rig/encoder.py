@@ -10,7 +10,7 @@ angle), so count 0 is the joint angle ``zero_rad`` of that limit and
 
 ``direction`` (+1 or −1) is the sign of a count in joint angle, fixed by the wiring (A/B order)
 and checked at bring-up (docs/rig.md). Angles are quantised toward −∞ in count space, as an
-up/down counter does.
+up/down counter does (:func:`hydroarm.sensors.encoder_count`).
 """
 
 from __future__ import annotations
@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from hydroarm.errors import ParameterError
+from hydroarm.sensors import encoder_count
 
 __all__ = ["EncoderScale"]
 
@@ -63,5 +64,6 @@ class EncoderScale:
 
     def counts(self, q) -> np.ndarray:
         """Encoder counts (int64) a counter zeroed at ``zero_rad`` shows at joint angles ``q`` [rad]."""
-        x = self._sign * (np.asarray(q, dtype=np.float64) - self._zero) / self._res
-        return np.floor(x + 1e-9).astype(np.int64)
+        q = np.asarray(q, dtype=np.float64)
+        return np.array([encoder_count(q[i], self._zero[i], self._sign[i], self._res[i]) for i in range(3)],
+                        dtype=np.int64)

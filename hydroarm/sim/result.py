@@ -16,14 +16,18 @@ import numpy as np
 
 from hydroarm.errors import HydroarmError, ScenarioError
 
-__all__ = ["SERIES", "Result", "load_result"]
+__all__ = ["LOOP_SERIES", "SERIES", "Result", "load_result"]
 
-#: name -> (columns, unit, description); columns 0 means a 1-D series
+#: name -> (columns, unit, description); columns 0 means a 1-D series. The one log schema: the
+#: simulator writes every series, the rig loop every series plus :data:`LOOP_SERIES`
+#: (``hydroarm.sim.step.LOG_COLUMNS`` derives the row layout of both).
 SERIES = {
     "t": (0, "s", "time"),
     "q": (3, "rad", "joint angles (true)"),
     "qd": (3, "rad/s", "joint velocities (true)"),
     "q_meas": (3, "rad", "joint angles as measured"),
+    "qd_meas": (3, "rad/s", "joint velocities as measured or estimated (sensors.velocity)"),
+    "p_meas": (6, "Pa", "chamber pressures as measured"),
     "q_d": (3, "rad", "reference angles"),
     "qd_d": (3, "rad/s", "reference velocities"),
     "qdd_d": (3, "rad/s^2", "reference accelerations"),
@@ -42,6 +46,17 @@ SERIES = {
     "payload_kg": (0, "kg", "payload mass"),
     "ee": (3, "m", "end-effector position (true)"),
     "ee_d": (3, "m", "end-effector reference position"),
+}
+
+#: Series only a rig run logs (:func:`hydroarm.rig.loop.run_loop`): the command before the safety
+#: monitor and the loop's timing. Same form as :data:`SERIES`.
+LOOP_SERIES = {
+    "u_controller": (3, "V", "valve commands as the controller computed them (u: after the safety monitor)"),
+    "t_meas": (0, "s", "time stamp of the measurement"),
+    "fresh": (0, "-", "the measurement was new this period (0/1)"),
+    "wake_late_s": (0, "s", "wake-up past the period's deadline"),
+    "compute_s": (0, "s", "controller and safety monitor time"),
+    "cycle_s": (0, "s", "read-to-write time"),
 }
 
 

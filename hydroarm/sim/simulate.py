@@ -21,14 +21,14 @@ import numpy as np
 
 from hydroarm import __version__
 from hydroarm.errors import ScenarioError, SimulationDiverged
-from hydroarm.sim import _rigid
-from hydroarm.sim._rk4 import sample_terms, state_within
+from hydroarm.sensors import SensorModel
+from hydroarm.sim._rk4 import state_within
 from hydroarm.sim.plant import Plant
 from hydroarm.sim.reference import evaluate_reference
-from hydroarm.sim.result import SERIES, Result
-from hydroarm.sim.sensors import SensorModel
+from hydroarm.sim.result import Result
+from hydroarm.sim.step import SIM_COLUMNS, ControlStep, Layout, plant_terms, unchecked_measurement, unchecked_reference
 
-__all__ = ["build_controller", "build_plant", "resolve_urdf", "simulate"]
+__all__ = ["build_controller", "build_plant", "check_period", "nominal_arm", "resolve_urdf", "simulate"]
 
 #: Physical bounds that stop a run (docs/parameters.md): |q̇| [rad/s] and pressure [Pa].
 VELOCITY_BOUND = 20.0
@@ -85,8 +85,10 @@ def build_plant(scenario) -> Plant:
     return Plant(arm, acts, joint_friction=pl.joint_friction)
 
 
-def build_controller(scenario, name: str | None = None):
-    """The scenario's controller with its own nominal model (no payload, nominal actuators)."""
+def build_controller(scenario, name=None, dt: float | None = None):
+    """The scenario's controller (or ``name``: a registered name or ``module:Class``) at period
+    ``dt`` [s] (default the scenario's dt_control), with its own nominal model (no payload,
+    nominal actuators). The one factory of the simulator and the rig loop."""
     from hydroarm import control
     from hydroarm.actuators import ArmActuators
     from hydroarm.arm import load_arm
@@ -94,9 +96,32 @@ def build_controller(scenario, name: str | None = None):
     c = scenario.controller
     model = load_arm(resolve_urdf(c.urdf))
     return control.make_controller(
-        name or c.name, arm=model, actuators=ArmActuators.paper(), dt=scenario.dt_control,
+        name or c.name, arm=model, actuators=ArmActuators.paper(),
+        dt=scenario.dt_control if dt is None else float(dt),
         preset=c.preset, gains=c.gains, voltage_limit=c.voltage_limit,
     )
+
+
+def nominal_arm(scenario, controller):
+    """The controller's nominal arm for the true load torque of Eq. 2: its ``model_arm``, else the
+    scenario's ``controller.urdf`` without payload."""
+    arm = getattr(controller, "model_arm", None)
+    if arm is not None:
+        return arm
+    from hydroarm.arm import load_arm
+
+    return load_arm(resolve_urdf(scenario.controller.urdf))
+
+
+def check_period(controller, dt: float, what: str) -> None:
+    """A controller's period ``controller.dt`` [s] must be the loop's ``dt`` [s]."""
+    cdt = getattr(controller, "dt", None)
+    try:
+        ok = cdt is not None and abs(float(cdt) - dt) <= 1e-9 * dt + 1e-12
+    except (TypeError, ValueError):
+        ok = False
+    if not ok:
+        raise ScenarioError(f"controller period dt = {cdt!r} [s] differs from {what} = {dt:g} [s]")
 
 
 def _progress(total: int, enabled: bool, desc: str):
@@ -109,48 +134,65 @@ def _progress(total: int, enabled: bool, desc: str):
 
 def simulate(scenario, progress: bool = True, viz=False, controller=None, controller_name: str | None = None,
              realtime: bool = True) -> Result:
-    """Run a scenario; returns a :class:`Result` (raises SimulationDiverged with ``.result`` kept)."""
-    from hydroarm.control import Measurement, Reference
+    """Run a scenario; returns a :class:`Result` (raises SimulationDiverged with ``.result`` kept).
 
+    ``controller``: a controller object to run instead of the scenario's (anything with ``dt``
+    [s], ``reset()`` and ``update(t, measurement, reference)``, see
+    :class:`hydroarm.control.Controller`); its ``dt`` must be the scenario's dt_control.
+    ``controller_name``: a registered name or ``module:Class`` instead of the scenario's.
+    """
     sc = scenario
     plant = build_plant(sc)
     ctrl = controller if controller is not None else build_controller(sc, controller_name)
-    sensors = SensorModel(sc.sensors, sc.dt_control, sc.seed)
+    check_period(ctrl, sc.dt_control, "the scenario's dt_control")
+    sensors = SensorModel.from_scenario(sc)
     N = sc.n_control
     t = np.arange(N) * sc.dt_control
     q_d, qd_d, qdd_d = evaluate_reference(sc.reference, t, arm=plant.arm, q_start=np.asarray(sc.initial.q))
     x = plant.initial_state(sc.initial.q, sc.initial.qd)
     arm = plant.arm
-    nominal = getattr(ctrl, "model_arm", None)
-    nominal_body = _compiled_body(nominal) if plant.body is not None else None
-    terms = np.empty((3, 3))
+    nominal = nominal_arm(sc, ctrl)
 
-    log = {k: np.zeros((N,) if c == 0 else (N, c)) for k, (c, _, _) in SERIES.items()}
-    log["t"][:] = t
-    log["q_d"][:], log["qd_d"][:], log["qdd_d"][:] = q_d, qd_d, qdd_d
+    layout = Layout(SIM_COLUMNS)
+    rows = np.zeros((N, layout.width))
+    rows[:, layout["t"]] = t
+    ref = rows[:, layout.block("REF")]
+    ref[:, 0:3], ref[:, 3:6], ref[:, 6:9] = q_d, qd_d, qdd_d
+    if not np.isfinite(ref).all():
+        raise ScenarioError(f"reference {sc.reference.type!r} is not finite on the run's time grid")
+    refs = (np.array(q_d), np.array(qd_d), np.array(qdd_d))
+    for a in refs:
+        a.setflags(write=False)
+    states = rows[:, layout.block("STATE")]
+    meas = rows[:, layout.block("MEAS")]
+    step = ControlStep(ctrl, layout)
     pay_times = list(zip(sc.payload.times, sc.payload.masses))
     next_pay = 1
     ctrl.reset()
-    sensors.reset(x[0:3])
+    sensors.reset()
     view = _start_view(viz, arm, realtime)
     bar = _progress(N, progress and sc.duration * 0.2 > 1.0, f"{sc.name} [{getattr(ctrl, 'name', 'controller')}]")
     status, message, k_end = "completed", "", N
     wall0 = time.perf_counter()
     qd_measured = sensors.measures_velocity
     dt, sub = sc.dt_plant, sc.substeps
+    measure_into = sensors.measure_into
+    next_change = pay_times[1][0] - 1e-12 if len(pay_times) > 1 else np.inf
+    k = 0
     try:
         for k in range(N):
-            tk = t[k]
-            while next_pay < len(pay_times) and tk >= pay_times[next_pay][0] - 1e-12:
-                plant.set_payload(pay_times[next_pay][1])
-                next_pay += 1
-            q, v, p = x[0:3], x[3:6], x[6:12]
-            q_m, v_m, p_m = sensors.measure(q, v, p)
-            cmd = ctrl.update(tk, Measurement(tk, q_m, v_m, p_m, qd_measured), Reference(q_d[k], qd_d[k], qdd_d[k]))
-            u = np.asarray(cmd.u, float)
-            if not np.isfinite(u).all():
-                raise SimulationDiverged(f"t = {tk:.4f} [s]: controller returned a non-finite command u = {u}")
-            _log_sample(log, k, x, u, q_m, cmd.diagnostics, plant, nominal, arm.payload_kg, nominal_body, terms)
+            tk = float(t[k])
+            if tk >= next_change:
+                while next_pay < len(pay_times) and tk >= pay_times[next_pay][0] - 1e-12:
+                    plant.set_payload(pay_times[next_pay][1])
+                    next_pay += 1
+                next_change = pay_times[next_pay][0] - 1e-12 if next_pay < len(pay_times) else np.inf
+            row = rows[k]
+            states[k] = x[0:12]
+            mk = meas[k]
+            measure_into(tk, x, mk)
+            u = step(row, tk, unchecked_measurement(tk, mk, qd_measured),
+                     unchecked_reference(refs[0][k], refs[1][k], refs[2][k]))
             plant.step(x, u, dt, sub)
             if not state_within(x, VELOCITY_BOUND, PRESSURE_BOUND):
                 _check(x, tk + sc.dt_control)
@@ -166,7 +208,14 @@ def simulate(scenario, progress: bool = True, viz=False, controller=None, contro
         if view is not None and viz is True:  # a view the caller passed in stays open
             view.close()
     wall = time.perf_counter() - wall0
-    series = {key: val[:k_end] for key, val in log.items()}
+    rows = rows[:k_end]
+    # the payload of [t_k, t_k+1), as set in the loop (PayloadSchedule.mass_at)
+    at = np.searchsorted(np.asarray(sc.payload.times), t[:k_end] + 1e-12, side="right") - 1
+    rows[:, layout["payload_kg"]] = np.asarray(sc.payload.masses)[at]
+    terms = plant_terms(plant, nominal, rows[:, layout.block("STATE")], rows[:, layout["payload_kg"]])
+    rows[:, layout["tau"]], rows[:, layout["x3"]], rows[:, layout["tau_load"]] = (
+        terms[:, 0], terms[:, 1], terms[:, 2])
+    series = layout.series(rows, k_end)
     _kinematics(series, arm)
     meta = {"controller": getattr(ctrl, "name", type(ctrl).__name__), "wall_time_s": wall,
             "hydroarm_version": __version__, "scenario": sc.name}
@@ -191,18 +240,6 @@ def _start_view(viz, arm, realtime):
     return view
 
 
-def _compiled_body(nominal):
-    """The nominal arm as a compiled body (hydroarm.sim._rigid) for the load torque, or None
-    where it is not a 3-joint serial Pinocchio chain (then the log uses Pinocchio)."""
-    model = getattr(nominal, "model", None)
-    if model is None or not callable(getattr(nominal, "inverse_dynamics", None)):
-        return None
-    try:
-        return _rigid.pack_model(model)
-    except (ValueError, AttributeError, TypeError):
-        return None
-
-
 def _check(x, t):
     """Raise SimulationDiverged naming what is wrong with x (called when state_within fails)."""
     if not np.isfinite(x).all():
@@ -219,37 +256,6 @@ def _check(x, t):
     if p.max() > PRESSURE_BOUND or p.min() < -PRESSURE_BOUND:
         j = int(np.argmax(np.abs(p)))
         raise SimulationDiverged(f"t = {t:.4f} [s]: chamber pressure {j} = {p[j]:.4g} [Pa] is past the bound")
-
-
-def _log_sample(log, k, x, u, q_m, diag, plant, nominal, payload, nominal_body=None, terms=None):
-    log["q"][k] = x[0:3]
-    log["qd"][k] = x[3:6]
-    log["q_meas"][k] = q_m
-    log["p"][k] = x[6:12]
-    log["u"][k] = u
-    log["payload_kg"][k] = payload
-    if nominal_body is not None:  # (only made for a compiled plant)
-        # one compiled call: τ, x3 and the true load torque d of Eq. 2 (as the branch below)
-        sample_terms(x, plant.prm, plant.fric, plant.spool, plant.body, nominal_body, terms)
-        log["tau"][k] = terms[0]
-        log["x3"][k] = terms[1]
-        log["tau_load"][k] = terms[2]
-    else:
-        tau = plant.torques(x)
-        log["tau"][k] = tau
-        x3 = plant.actuator_forces(x)
-        log["x3"][k] = x3
-        if nominal is not None:
-            # true load torque d of Eq. 2: what the nominal model needs beyond the hydraulic torque
-            # J_a (A1 P1 − A2 P2); friction and end stops are part of d, as F_s, ΔF_d are in Eq. 2
-            qdd = plant.arm.forward_dynamics(x[0:3], x[3:6], tau)
-            _, ja = plant.actuators.actuator_positions(x[0:3])
-            log["tau_load"][k] = nominal.inverse_dynamics(x[0:3], x[3:6], qdd) - ja * x3
-    if diag is not None:
-        for name in ("x3d", "d_hat", "K1", "Km", "s1", "s2", "saturated"):
-            val = getattr(diag, name, None)
-            if val is not None:
-                log[name][k] = val
 
 
 def _kinematics(series, arm):

@@ -1,0 +1,228 @@
+"""One closed-loop sample, shared by the simulator and the rig loop: measurement → controller → log row.
+
+:func:`hydroarm.sim.simulate` and :func:`hydroarm.rig.run_loop` log a run as one float64 row
+per sample, whose columns both derive from the one schema
+(:data:`hydroarm.sim.result.SERIES`, plus :data:`~hydroarm.sim.result.LOOP_SERIES` for a rig):
+:data:`LOG_COLUMNS` orders them in blocks so that a sample is a few block writes —
+
+- ``STATE``: ``q, qd, p``, the true state ``x[0:12]`` (a rig without a plant logs its measurement);
+- ``MEAS``: ``q_meas, qd_meas, p_meas``, what the controller was given (the sensor model writes
+  it in place);
+- ``REF``: ``q_d, qd_d, qdd_d``;
+- ``CMD``: ``u`` and the :data:`~hydroarm.control.DIAGNOSTIC_FIELDS`, in the order of a compiled
+  controller's record (:data:`hydroarm.control.interface.RECORD_ROWS`);
+- ``TERMS``: ``tau, x3, tau_load``, computed from the logged states after the run
+  (:func:`plant_terms`);
+
+then ``t``, ``payload_kg``, ``ee``, ``ee_d`` (filled after the run) and the rig's loop columns.
+:class:`ControlStep` is the controller part of a sample: it calls the controller, checks the
+command and writes the ``CMD`` block.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from hydroarm.control.interface import (
+    DIAGNOSTIC_FIELDS,
+    RECORD_ROWS,
+    Command,
+    Measurement,
+    Reference,
+    record_of,
+)
+from hydroarm.errors import SimulationDiverged
+from hydroarm.sim._rk4 import sample_terms
+from hydroarm.sim.result import LOOP_SERIES, SERIES
+
+__all__ = ["LOG_COLUMNS", "SIM_COLUMNS", "ControlStep", "Layout", "plant_terms"]
+
+_BLOCKS = (
+    ("STATE", ("q", "qd", "p")),
+    ("MEAS", ("q_meas", "qd_meas", "p_meas")),
+    ("REF", ("q_d", "qd_d", "qdd_d")),
+    ("CMD", RECORD_ROWS),
+    ("TERMS", ("tau", "x3", "tau_load")),
+)
+_BLOCKED = tuple(name for _, names in _BLOCKS for name in names)
+
+#: Row layout of a simulator run: every series of SERIES, name -> width (0: 1-D), blocks first.
+SIM_COLUMNS: dict[str, int] = {name: SERIES[name][0] for name in _BLOCKED}
+SIM_COLUMNS.update({name: spec[0] for name, spec in SERIES.items() if name not in SIM_COLUMNS})
+
+#: Row layout of a rig run (hydroarm.rig.loop): the simulator's, then the loop's own series.
+LOG_COLUMNS: dict[str, int] = dict(SIM_COLUMNS, **{name: spec[0] for name, spec in LOOP_SERIES.items()})
+
+
+class Layout:
+    """Column offsets of a row layout (``columns``: name -> width, 0 for a 1-D series).
+
+    ``layout[name]`` is the column index (1-D) or a slice; ``layout.block(name)`` the slice of a
+    block of :data:`LOG_COLUMNS` (``"STATE"``, ``"MEAS"``, ``"REF"``, ``"CMD"``, ``"TERMS"``)."""
+
+    def __init__(self, columns: dict[str, int]) -> None:
+        self.columns = dict(columns)
+        self._at: dict[str, int | slice] = {}
+        col = 0
+        for name, w in self.columns.items():
+            self._at[name] = col if w == 0 else slice(col, col + w)
+            col += max(1, w)
+        self.width = col
+        self._blocks = {}
+        for block, names in _BLOCKS:
+            start = self._at[names[0]].start
+            stop = self._at[names[-1]].stop
+            if stop - start != sum(self.columns[n] for n in names):
+                raise ValueError(f"row layout: block {block} is not contiguous")
+            self._blocks[block] = slice(start, stop)
+
+    def __getitem__(self, name: str):
+        return self._at[name]
+
+    def block(self, name: str) -> slice:
+        return self._blocks[name]
+
+    def series(self, rows: np.ndarray, n: int, names=None) -> dict[str, np.ndarray]:
+        """Copies of the named series (default all, in :data:`SERIES` order first) of rows [0, n)."""
+        order = names if names is not None else [k for k in SERIES if k in self._at] + [
+            k for k in self._at if k not in SERIES]
+        out = {}
+        for name in order:
+            out[name] = np.array(rows[:n, self._at[name]])
+        return out
+
+
+_CMD_NAMES = RECORD_ROWS
+
+
+class ControlStep:
+    """The controller's part of one sample: ``u = step(row, t_k, measurement, reference)``.
+
+    Calls ``controller.update``, checks the command (a :class:`~hydroarm.control.Command`
+    is checked on construction; anything else must have a finite ``u`` of shape (3,) [V]) and
+    writes ``u`` and the diagnostics into the ``CMD`` block of ``row`` (a row of
+    :data:`LOG_COLUMNS` or :data:`SIM_COLUMNS`, both share the block). Returns u [V].
+    """
+
+    def __init__(self, controller, layout: Layout) -> None:
+        self.controller = controller
+        self.update = controller.update
+        cmd = layout.block("CMD")
+        self._cmd = cmd
+        self._cols = [(name, layout[name]) for name in _CMD_NAMES]
+
+    def __call__(self, row: np.ndarray, t: float, measurement, reference) -> np.ndarray:
+        cmd = self.update(t, measurement, reference)
+        rec = record_of(cmd)
+        if rec is not None:  # a compiled controller's record: U then the diagnostics
+            row[self._cmd] = rec.reshape(-1)
+            return cmd.u
+        return self._write_command(row, t, cmd)
+
+    def _write_command(self, row, t, cmd) -> np.ndarray:
+        if type(cmd) is Command:
+            u = cmd.u  # finite: checked by Command
+        else:
+            try:
+                u = np.asarray(cmd.u, dtype=np.float64)
+            except (AttributeError, TypeError, ValueError):
+                raise SimulationDiverged(f"t = {t:.4f} [s]: the controller returned {type(cmd).__name__}, "
+                                         f"not a Command") from None
+            if u.shape != (3,) or not all(map(math.isfinite, u.tolist())):
+                raise SimulationDiverged(f"t = {t:.4f} [s]: controller returned a non-finite command u = {u}")
+        diag = getattr(cmd, "diagnostics", None)
+        for name, at in self._cols:
+            if name == "u":
+                row[at] = u
+            else:
+                val = getattr(diag, name, None) if diag is not None else None
+                row[at] = 0.0 if val is None else val
+        return u
+
+
+def unchecked_measurement(t: float, values: np.ndarray, qd_measured: bool) -> Measurement:
+    """A :class:`Measurement` over ``values`` = [q (3), q̇ (3), p (6)] (read-only views), without
+    the constructor's checks: for the sensor model's own output, finite whenever the state is."""
+    values.setflags(write=False)
+    m = object.__new__(Measurement)
+    put = object.__setattr__
+    put(m, "t", t)
+    put(m, "q", values[0:3])
+    put(m, "qd", values[3:6])
+    put(m, "p", values[6:12])
+    put(m, "qd_measured", qd_measured)
+    return m
+
+
+def unchecked_reference(q_d: np.ndarray, qd_d: np.ndarray, qdd_d: np.ndarray) -> Reference:
+    """A :class:`Reference` over read-only rows of a reference table checked once as a whole."""
+    r = object.__new__(Reference)
+    put = object.__setattr__
+    put(r, "q_d", q_d)
+    put(r, "qd_d", qd_d)
+    put(r, "qdd_d", qdd_d)
+    return r
+
+
+@njit(cache=True)
+def _terms_rows(states, prm, fric, body, nominal, out):
+    """``out[k]`` (3, 3) = :func:`hydroarm.sim._rk4.sample_terms` of ``states[k]`` (q, q̇, p)."""
+    for k in range(states.shape[0]):
+        sample_terms(states[k], prm, fric, False, body, nominal, out[k])
+
+
+def plant_terms(plant, nominal, states: np.ndarray, payload: np.ndarray) -> np.ndarray:
+    """(n, 3, 3): per logged state [q, q̇, p] (shape (n, 12)), rows τ [N·m], x3 [N·m or N] and the
+    true load torque d of Eq. 2 [N·m] against the ``nominal`` arm, with the plant's payload of
+    each sample (``payload`` [kg], shape (n,)). The plant's payload is restored after."""
+    from hydroarm.sim import _rigid, _rk4
+
+    n = len(states)
+    out = np.zeros((n, 3, 3))
+    if n == 0:
+        return out
+    keep = plant.arm.payload_kg
+    nominal_body = None
+    if plant.body is not None and nominal is not None:
+        try:
+            nominal_body = _rigid.pack_model(nominal.model)
+        except (ValueError, AttributeError, TypeError):
+            nominal_body = None
+    edges = np.flatnonzero(np.diff(payload)) + 1
+    starts = np.concatenate([[0], edges])
+    stops = np.concatenate([edges, [n]])
+    try:
+        for a, b in zip(starts.tolist(), stops.tolist(), strict=True):
+            plant.set_payload(float(payload[a]))
+            seg = np.ascontiguousarray(states[a:b])
+            if nominal_body is not None:
+                _terms_rows(seg, plant.prm, plant.fric, plant.body, nominal_body, out[a:b])
+                continue
+            for i in range(b - a):  # a Pinocchio plant, or a nominal model that is not a compiled chain
+                x = seg[i]
+                tau = np.empty(3)
+                _rk4.evaluate(x, np.zeros(3), plant.prm, plant.fric, False, np.empty(3), np.empty(3), tau,
+                              np.empty(6))
+                x3 = plant.actuator_forces(x)
+                out[a + i, 0], out[a + i, 1] = tau, x3
+                if nominal is not None:
+                    # d of Eq. 2: what the nominal model needs beyond the hydraulic torque J_a x3;
+                    # friction and end stops are part of d, as F_s, ΔF_d are in Eq. 2
+                    qdd = plant.arm.forward_dynamics(x[0:3], x[3:6], tau)
+                    _, ja = plant.actuators.actuator_positions(x[0:3])
+                    out[a + i, 2] = nominal.inverse_dynamics(x[0:3], x[3:6], qdd) - ja * x3
+    finally:
+        plant.set_payload(keep)
+    return out
+
+
+def check_diagnostic_names() -> None:
+    """The CMD block names the diagnostics of :class:`~hydroarm.control.Diagnostics` (import-time check)."""
+    if tuple(_CMD_NAMES[1:]) != DIAGNOSTIC_FIELDS:
+        raise AssertionError("RECORD_ROWS must be u followed by DIAGNOSTIC_FIELDS")
+
+
+check_diagnostic_names()
