@@ -200,6 +200,11 @@ class BSMC(Controller):
 
     def update(self, t: float, measurement: Measurement, reference: Reference) -> Command:
         """One control step (Eq. 17–29); raises MeasurementError on a non-finite input."""
+        return command_from_record(self.update_record(t, measurement, reference))
+
+    def update_record(self, t: float, measurement: Measurement, reference: Reference) -> np.ndarray:
+        """:meth:`update` as the compiled record (rows ``interface.RECORD_ROWS``, shape (8, 3)): the
+        controller's own array, overwritten by the next call (the loops copy it into their log)."""
         q = measurement.q
         qd = measurement.qd
         model, data = self._model, self._data
@@ -212,7 +217,7 @@ class BSMC(Controller):
         status = self._step(q, qd, measurement.p, reference, M, C, G)
         if status != _k.OK:
             self._raise(status, t, measurement, reference)
-        return command_from_record(self._rec)
+        return self._rec
 
     def _raise(self, status: int, t, measurement, reference) -> None:
         if status == _k.BAD_INPUT:

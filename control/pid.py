@@ -20,13 +20,14 @@ import math
 import numpy as np
 from hydroarm.actuators.kernel import actuator_positions
 from hydroarm.control.gains import Gains
-from hydroarm.control.interface import Command, Controller, Diagnostics, Measurement, Reference
+from hydroarm.control.interface import RECORD_ROWS, Command, Controller, Measurement, Reference, command_from_record
 
 from hydroarm.errors import MeasurementError, ParameterError
 
 __all__ = ["JointPID"]
 
 _isfinite = math.isfinite
+_U, _SAT = RECORD_ROWS.index("u"), RECORD_ROWS.index("saturated")
 
 
 class JointPID(Controller):
@@ -59,6 +60,7 @@ class JointPID(Controller):
         self._tau = np.zeros(3)
         self._y = np.zeros(3)
         self._ja = np.zeros(3)
+        self._rec = np.zeros((len(RECORD_ROWS), 3))
 
     @property
     def model_arm(self):
@@ -81,6 +83,11 @@ class JointPID(Controller):
         self._integral = [0.0, 0.0, 0.0]
 
     def update(self, t: float, measurement: Measurement, reference: Reference) -> Command:
+        return command_from_record(self.update_record(t, measurement, reference))
+
+    def update_record(self, t: float, measurement: Measurement, reference: Reference) -> np.ndarray:
+        """:meth:`update` as a record (rows ``interface.RECORD_ROWS``, shape (8, 3): u [V], the
+        diagnostics, zero but ``saturated``), overwritten by the next call."""
         q = measurement.q.tolist()
         qd = measurement.qd.tolist()
         qr = reference.q_d.tolist()
@@ -110,4 +117,7 @@ class JointPID(Controller):
                     v = umax if v > 0.0 else -umax
             self._integral[i] = new
             u[i] = v
-        return Command(np.array(u), Diagnostics(saturated=np.array(sat)))
+        rec = self._rec
+        rec[_U] = u
+        rec[_SAT] = sat
+        return rec

@@ -165,7 +165,7 @@ def simulate(scenario, progress: bool = True, viz=False, controller=None, contro
         a.setflags(write=False)
     states = rows[:, layout.block("STATE")]
     meas = rows[:, layout.block("MEAS")]
-    step = ControlStep(ctrl, layout)
+    control = ControlStep(ctrl, layout).run
     pay_times = list(zip(sc.payload.times, sc.payload.masses))
     next_pay = 1
     ctrl.reset()
@@ -191,8 +191,8 @@ def simulate(scenario, progress: bool = True, viz=False, controller=None, contro
             states[k] = x[0:12]
             mk = meas[k]
             measure_into(tk, x, mk)
-            u = step(row, tk, unchecked_measurement(tk, mk, qd_measured),
-                     unchecked_reference(refs[0][k], refs[1][k], refs[2][k]))
+            u = control(row, tk, unchecked_measurement(tk, mk, qd_measured),
+                        unchecked_reference(refs[0][k], refs[1][k], refs[2][k]))
             plant.step(x, u, dt, sub)
             if not state_within(x, VELOCITY_BOUND, PRESSURE_BOUND):
                 _check(x, tk + sc.dt_control)

@@ -110,17 +110,28 @@ class ControlStep:
     def __init__(self, controller, layout: Layout) -> None:
         self.controller = controller
         self.update = controller.update
-        cmd = layout.block("CMD")
-        self._cmd = cmd
+        self._cmd = layout.block("CMD")
+        self._u = layout["u"]
         self._cols = [(name, layout[name]) for name in _CMD_NAMES]
+        # the built-in controllers hand over their record (checked finite by their kernels)
+        self._record = getattr(controller, "update_record", None)
+        #: ``run(row, t, measurement, reference) -> u``, the same as calling the step
+        self.run = self._call_record if self._record is not None else self._call
 
     def __call__(self, row: np.ndarray, t: float, measurement, reference) -> np.ndarray:
+        return self.run(row, t, measurement, reference)
+
+    def _call(self, row, t, measurement, reference) -> np.ndarray:
         cmd = self.update(t, measurement, reference)
         rec = record_of(cmd)
         if rec is not None:  # a compiled controller's record: U then the diagnostics
             row[self._cmd] = rec.reshape(-1)
             return cmd.u
         return self._write_command(row, t, cmd)
+
+    def _call_record(self, row, t, measurement, reference) -> np.ndarray:
+        row[self._cmd] = self._record(t, measurement, reference).reshape(-1)
+        return row[self._u]
 
     def _write_command(self, row, t, cmd) -> np.ndarray:
         if type(cmd) is Command:
