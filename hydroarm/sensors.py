@@ -177,8 +177,9 @@ class SensorModel:
         self.reset()
 
     @classmethod
-    def from_scenario(cls, scenario) -> SensorModel:
-        """The scenario's ``[sensors]`` and seed (encoders, when ``encoder_ppr`` > 0, zeroed at q = 0)."""
+    def from_scenario(cls, scenario, seed: int | None = None) -> SensorModel:
+        """The scenario's ``[sensors]`` and seed (or ``seed``); encoders, when ``encoder_ppr`` > 0,
+        zeroed at q = 0."""
         s = scenario.sensors
         encoder = None
         if s.encoder_ppr:
@@ -187,7 +188,7 @@ class SensorModel:
             encoder = EncoderScale((s.encoder_ppr * s.encoder_decoding,) * 3)
         return cls(angle_noise_rad=s.angle_noise_rad, velocity_noise_rad_s=s.velocity_noise_rad_s,
                    pressure_noise_Pa=s.pressure_noise_Pa, encoder=encoder, velocity=s.velocity,
-                   velocity_cutoff_hz=s.velocity_cutoff_hz, seed=scenario.seed)
+                   velocity_cutoff_hz=s.velocity_cutoff_hz, seed=scenario.seed if seed is None else seed)
 
     @classmethod
     def for_bench(cls, sim, arm, seed: int) -> SensorModel:

@@ -193,6 +193,9 @@ class SimSection:
     velocity_cutoff_hz: float = field(40.0, gt=0.0, unit="Hz", doc="velocity estimate low-pass")
     start_at_limits: bool = field(False, doc="start at rest at the mechanical limits, like the bench "
                                              "(else at the scenario's initial state)")
+    sensors: str = field("bench", choices=("bench", "scenario"),
+                         doc="SimRig's sensor model: the bench's (encoders zeroed at the limits, ADC, estimated "
+                             "velocity: the fields above) or the scenario's [sensors], as the simulator measures")
 
     def __post_init__(self) -> None:
         lo, hi = self.pressure_range_bar

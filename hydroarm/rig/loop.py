@@ -6,7 +6,10 @@ no drift). Each period:
 
 1. wait for the deadline (``clock = "wall"``), or for the rig's next sample (``"rig"``: the read
    blocks on the hardware clock), or not at all (``"simulated"`` without ``realtime``);
-2. ``read()`` the rig; 3. ``controller.update(t_k, measurement, reference_k)``;
+2. ``read()`` the rig; 3. ``controller.update(t_k, measurement, reference_k)``, through the
+   closed-loop step the simulator uses (:class:`hydroarm.sim.step.ControlStep`: the command is
+   checked and written with the diagnostics into the log row, whose columns
+   :data:`~hydroarm.sim.step.LOG_COLUMNS` derives from the simulator's schema);
 4. the :class:`~hydroarm.rig.safety.SafetyMonitor` checks the measurement (soft joint limits,
    velocity, pressure, tracking error) and shapes the command (clamp, slew rate);
 5. ``write()`` the command; 6. the :class:`~hydroarm.rig.safety.Watchdog` counts stale
@@ -45,18 +48,9 @@ from hydroarm.errors import HydroarmError, ParameterError, RigError
 from hydroarm.rig.safety import SafetyLimits, SafetyMonitor, Watchdog
 from hydroarm.rig.signals import StopSignals
 from hydroarm.rig.timing import Pacer, realtime_priority, timing_summary
+from hydroarm.sim.step import LOG_COLUMNS, ControlStep, Layout
 
-__all__ = ["LOG_COLUMNS", "LoopReport", "run_loop"]
-
-#: Series of a rig log (hydroarm.sim.result.SERIES plus loop timing); width 0 = 1-D.
-LOG_COLUMNS: dict[str, int] = {
-    "t": 0, "q": 3, "qd": 3, "q_meas": 3, "qd_meas": 3, "q_d": 3, "qd_d": 3, "qdd_d": 3, "u": 3,
-    "u_controller": 3, "p": 6, "x3": 3, "x3d": 3, "tau": 3, "d_hat": 3, "tau_load": 3, "K1": 3, "Km": 3,
-    "s1": 3, "s2": 3, "saturated": 3, "payload_kg": 0, "ee": 3, "ee_d": 3,
-    "t_meas": 0, "fresh": 0, "wake_late_s": 0, "compute_s": 0, "cycle_s": 0,
-}
-_DIAG = ("x3d", "d_hat", "K1", "Km", "s1", "s2", "saturated")
-
+__all__ = ["LOG_COLUMNS", "LoopReport", "run_loop"]  # LOG_COLUMNS: hydroarm.sim.step
 
 @dataclass
 class LoopReport:
@@ -139,14 +133,6 @@ class _ReferenceSource:
             return self.fn(k * self.period)
         i = min(k, len(self.table[0]) - 1)
         return Reference(self.table[0][i], self.table[1][i], self.table[2][i])
-
-
-def _columns_slices():
-    out, col = {}, 0
-    for name, w in LOG_COLUMNS.items():
-        out[name] = col if w == 0 else slice(col, col + w)
-        col += max(1, w)
-    return out
 
 
 def _current_scheduler():
@@ -257,8 +243,11 @@ def run_loop(rig, controller, reference, *, rate_hz: float = 1000.0, duration: f
         if opened_here:
             rig.close()
         raise
-    cols = _columns_slices()
-    c = cols  # short alias in the hot loop
+    layout = Layout(LOG_COLUMNS)
+    c = layout  # short alias in the hot loop
+    control = ControlStep(controller, layout).run
+    scratch = np.zeros(layout.width)  # the row of a run without a log
+    truth_state = getattr(rig, "truth_state", None)
     wake_a = np.zeros(N)
     late_a = np.zeros(N)
     comp_a = np.zeros(N)
@@ -310,8 +299,9 @@ def run_loop(rig, controller, reference, *, rate_hz: float = 1000.0, duration: f
                     late = 0.0 if prev_read is None else max(0.0, (t_read - prev_read) - T)
                     wake = t_read
                 tk = k * T
-                cmd = controller.update(tk, m, ref)
-                u = monitor.check(m, ref, cmd.u)
+                r = log.rows[i] if log is not None else scratch
+                u_ctrl = control(r, tk, m, ref)  # the controller, its command and diagnostics into the row
+                u = monitor.check(m, ref, u_ctrl)
                 t_comp = time.perf_counter()
                 if u is None:
                     rig.safe_stop()
@@ -332,26 +322,21 @@ def run_loop(rig, controller, reference, *, rate_hz: float = 1000.0, duration: f
                 comp_a[i], cyc_a[i] = t_comp - t_read, done - (t_read if rig_paced else wake)
                 err_a[i] = m.q - ref.q_d
                 if log is not None:
-                    r = log.rows[i]
                     r[c["t"]] = tk
-                    if truth is not None:
-                        qt, vt = truth()
-                        r[c["q"]] = qt
-                        r[c["qd"]] = vt
+                    r[c["u_controller"]] = u_ctrl  # (a view of the row's u for some controllers: first)
+                    r[c["u"]] = u
+                    if truth_state is not None:
+                        r[c.block("STATE")] = truth_state()
                     else:
                         r[c["q"]] = m.q
                         r[c["qd"]] = m.qd
+                        r[c["p"]] = m.p
                     r[c["q_meas"]] = m.q
                     r[c["qd_meas"]] = m.qd
+                    r[c["p_meas"]] = m.p
                     r[c["q_d"]] = ref.q_d
                     r[c["qd_d"]] = ref.qd_d
                     r[c["qdd_d"]] = ref.qdd_d
-                    r[c["u"]] = u
-                    r[c["u_controller"]] = cmd.u
-                    r[c["p"]] = m.p
-                    dg = cmd.diagnostics
-                    for name in _DIAG:
-                        r[c[name]] = getattr(dg, name)
                     r[c["payload_kg"]] = pay(tk)
                     r[c["t_meas"]] = m.t
                     r[c["fresh"]] = fresh
@@ -409,10 +394,19 @@ def run_loop(rig, controller, reference, *, rate_hz: float = 1000.0, duration: f
                         log_dir=str(log.directory) if log is not None else None)
     if log is not None:
         extra = {}
+        s = log.series() if i else None
         if arm is not None and i:
-            s = log.series()
             extra["ee"] = np.array([arm.ee_position(q) for q in s["q"]])
             extra["ee_d"] = np.array([arm.ee_position(q) for q in s["q_d"]])
+        terms_of = getattr(rig, "plant_terms", None)
+        if terms_of is not None and i:  # a simulated rig knows its plant: τ, x3 and the true load torque
+            from hydroarm.sim.simulate import nominal_arm
+
+            nominal = nominal_arm(scenario, controller) if scenario is not None else getattr(
+                controller, "model_arm", None)
+            states = np.hstack([s["q"], s["qd"], s["p"]])
+            terms = terms_of(states, s["t_meas"], nominal)
+            extra["tau"], extra["x3"], extra["tau_load"] = terms[:, 0], terms[:, 1], terms[:, 2]
         log.close(status, reason, meta={"loop_report": report.to_dict()}, series=extra)
     if pending_exc is not None:
         raise pending_exc

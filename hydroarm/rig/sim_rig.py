@@ -9,11 +9,15 @@ state, or at rest at the mechanical limits like the bench (``[sim] start_at_limi
 advances one control period at a time. :class:`SimRig` (here, simulated time) and the virtual rig
 (:mod:`hydroarm.rig.virtual`, wall-clock time, over UDP) both use it.
 
-:class:`SimRig` adds what the controller sees on a real bench: joint angles from encoder counts,
-velocities estimated from them (:class:`~hydroarm.rig.velocity.VelocityEstimator`, no velocity
-sensor), ADC-quantised pressures, and ``latency_samples`` periods of command delay (default 1:
+:class:`SimRig` adds what the controller sees, through the simulator's sensor model
+(:class:`hydroarm.sensors.SensorModel`): by default the bench's (``[sim] sensors = "bench"``:
+joint angles from encoder counts, velocities estimated from them, no velocity sensor,
+ADC-quantised pressures), or the scenario's ``[sensors]`` (``"scenario"``, exactly as
+:func:`hydroarm.sim.simulate` measures), and ``latency_samples`` periods of command delay (default 1:
 with hardware-timed single-point I/O a command written in period k leaves the DAQ at the clock
-edge that starts period k+1, where the simulator's zero-order hold applies it at once).
+edge that starts period k+1, where the simulator's zero-order hold applies it at once). With the
+scenario's sensors, no latency and a safety monitor that never intervenes, :func:`run_loop` on
+a SimRig logs the same samples as :func:`hydroarm.sim.simulate` (tests/rig/test_same_samples.py).
 One ``read()`` + ``write()`` cycle advances the plant by one period; ``clock = "simulated"`` lets
 the loop run faster than real time (or paced, with ``realtime=True``).
 """
@@ -29,7 +33,7 @@ from hydroarm.errors import RigError
 from hydroarm.rig.adc import AdcModel
 from hydroarm.rig.base import Rig
 from hydroarm.rig.encoder import EncoderScale
-from hydroarm.rig.velocity import VelocityEstimator
+from hydroarm.sensors import SensorModel
 
 __all__ = ["BenchModel", "SimRig", "limit_zero_angles"]
 
@@ -135,7 +139,10 @@ class SimRig(Rig):
     def open(self) -> None:
         self.bench = BenchModel(self.scenario, self.sim, self.rate_hz, self.seed)
         self._queue = deque(np.zeros(3) for _ in range(self.sim.latency_samples))
-        self._vel = VelocityEstimator(self.sim.velocity_cutoff_hz)
+        if self.sim.sensors == "scenario":
+            self.sensors = SensorModel.from_scenario(self.scenario, seed=self.bench.seed)
+        else:
+            self.sensors = SensorModel.for_bench(self.sim, self.bench.plant.arm, self.bench.seed)
         self._sample_k = -1
         self._m = None
         self._truth = None
@@ -148,11 +155,10 @@ class SimRig(Rig):
             raise RigError("sim rig: read() before open()")
         b = self.bench
         if b.k != self._sample_k:
-            q = b.encoders.angle(b.counts())
-            p = b.pressures()
-            qd = self._vel.update(b.t, q)
-            self._m = Measurement(b.t, q, qd, p, qd_measured=False)
-            self._truth = (b.x[0:3].copy(), b.x[3:6].copy())
+            v = np.empty(12)
+            self.sensors.measure_into(b.t, b.x, v)
+            self._m = Measurement(b.t, v[0:3], v[3:6], v[6:12], qd_measured=self.sensors.measures_velocity)
+            self._truth = b.x[0:12].copy()
             self._sample_k = b.k
             self.fresh = True
         else:
@@ -161,7 +167,20 @@ class SimRig(Rig):
 
     def truth(self) -> tuple[np.ndarray, np.ndarray]:
         """True (q [rad], q̇ [rad/s]) at the time of the last read (for logs and tests)."""
+        return self._truth[0:3].copy(), self._truth[3:6].copy()
+
+    def truth_state(self) -> np.ndarray:
+        """The true [q (3), q̇ (3), p (6)] at the time of the last read (the log's STATE block)."""
         return self._truth
+
+    def plant_terms(self, states: np.ndarray, t: np.ndarray, nominal) -> np.ndarray:
+        """τ, x3 and the true load torque of Eq. 2 (:func:`hydroarm.sim.step.plant_terms`) of
+        logged true ``states`` read at bench times ``t`` [s], against the ``nominal`` arm."""
+        from hydroarm.sim.step import plant_terms
+
+        pay = self.scenario.payload
+        at = np.searchsorted(np.asarray(pay.times), np.asarray(t) + 1e-12, side="right") - 1
+        return plant_terms(self.bench.plant, nominal, states, np.asarray(pay.masses, dtype=np.float64)[at])
 
     @property
     def pending_commands(self) -> list[np.ndarray]:
