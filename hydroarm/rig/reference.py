@@ -41,11 +41,12 @@ def reference_table(section, rate_hz: float, duration: float, arm, q_start, appr
     n_run = int(round(duration * rate_hz))
     if n_run < 1:
         raise ParameterError(f"duration must cover at least one period, got {duration!r} [s]")
-    t_run = np.arange(n_run) / rate_hz
+    T = 1.0 / rate_hz
+    t_run = np.arange(n_run) * T  # the grid of the loop's t_k = k·T (and of the simulator's)
     q_start = np.asarray(q_start, dtype=np.float64)
     q_d, qd_d, qdd_d = evaluate_reference(section, t_run, arm=arm, q_start=q_start)
     if n_app == 0:
         return q_d, qd_d, qdd_d
-    t_app = np.arange(n_app) / rate_hz
+    t_app = np.arange(n_app) * T
     qa, va, aa = quintic_approach(q_start, q_d[0], qd_d[0], qdd_d[0], n_app / rate_hz, t_app)
     return np.vstack([qa, q_d]), np.vstack([va, qd_d]), np.vstack([aa, qdd_d])
