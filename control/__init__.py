@@ -8,7 +8,8 @@ controllers (paper Sec. 3).
 - :mod:`~hydroarm.control.observer`: the nonlinear disturbance observer (Sec. 3.3).
 - :mod:`~hydroarm.control.bsmc`, :mod:`~hydroarm.control.fbsmc`, :mod:`~hydroarm.control.afbsmc`,
   :mod:`~hydroarm.control.pid`: the controllers; :mod:`~hydroarm.control.gains`: gains and presets;
-  :mod:`~hydroarm.control.registry`: :data:`CONTROLLERS`, :data:`PRESETS`, :func:`make_controller`.
+  :mod:`~hydroarm.control.registry`: :data:`CONTROLLERS`, :data:`PRESETS`, :func:`make_controller`,
+  :func:`register` (a user's controller by name; ``module:Class`` names work too, docs/controllers.md).
 """
 
 from hydroarm.control.afbsmc import AFBSMC
@@ -33,7 +34,14 @@ from hydroarm.control.interface import (
 )
 from hydroarm.control.observer import DisturbanceObserver
 from hydroarm.control.pid import JointPID
-from hydroarm.control.registry import CONTROLLERS, PRESETS, make_controller
+from hydroarm.control.registry import (
+    CONTROLLERS,
+    PRESETS,
+    controller_names,
+    make_controller,
+    register,
+    resolve_controller,
+)
 
 __all__ = [
     "AFBSMC",
@@ -56,8 +64,11 @@ __all__ = [
     "Measurement",
     "PRESETS",
     "Reference",
+    "controller_names",
     "inner_loop_spectral_radius",
     "load_fls1",
     "load_fls2",
     "make_controller",
+    "register",
+    "resolve_controller",
 ]

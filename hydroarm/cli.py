@@ -2,7 +2,8 @@
 
 Each subcommand lives in ``hydroarm/commands/<name>.py`` with ``add_parser(subparsers)`` and
 ``run(args) -> int``. A :class:`~hydroarm.errors.HydroarmError` becomes one line on stderr and
-exit code 2; programming errors keep their traceback.
+exit code 2; programming errors keep their traceback. The current folder is put on ``sys.path``,
+so a controller named ``module:Class`` can live there (docs/controllers.md).
 """
 
 from __future__ import annotations
@@ -38,6 +39,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from hydroarm.commands._common import add_cwd_to_path
+
+    add_cwd_to_path()  # a module:Class controller name may live in the current folder
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):

@@ -32,6 +32,21 @@ def overrides_from(args) -> dict:
     return out
 
 
+def folder_name(controller: str) -> str:
+    """A controller name as part of a folder name (``module:Class`` → ``module.Class``)."""
+    return controller.replace(":", ".").replace("/", "_")
+
+
+def add_cwd_to_path() -> None:
+    """Make modules in the current folder importable for ``module:Class`` controller names (as
+    ``python -m`` does; the ``hydroarm`` script's own folder is on sys.path instead)."""
+    import sys
+
+    cwd = os.getcwd()
+    if cwd not in sys.path and "" not in sys.path:
+        sys.path.insert(0, cwd)
+
+
 def writable_dir(path: str | Path) -> Path:
     d = Path(path)
     try:

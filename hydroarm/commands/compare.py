@@ -8,7 +8,7 @@ import sys
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
-from hydroarm.commands._common import add_scenario_options, overrides_from, writable_dir
+from hydroarm.commands._common import add_scenario_options, folder_name, overrides_from, writable_dir
 
 DEFAULT_CONTROLLERS = "pid,bsmc,fbsmc,afbsmc"
 
@@ -17,7 +17,8 @@ def add_parser(sub) -> None:
     p = sub.add_parser("compare", help="compare controllers on one scenario", description=__doc__)
     add_scenario_options(p)
     p.add_argument("--controllers", default=DEFAULT_CONTROLLERS, metavar="A,B,C",
-                   help=f"comma-separated controller names (default: {DEFAULT_CONTROLLERS})")
+                   help=f"comma-separated controller names, built-in, registered or module:Class "
+                        f"(default: {DEFAULT_CONTROLLERS})")
     p.add_argument("--jobs", type=int, default=2, help="parallel runs (default 2)")
     p.set_defaults(func=run)
 
@@ -44,15 +45,20 @@ def run(args) -> int:
     from hydroarm.viz.figures import write_figures
 
     names = [c.strip() for c in args.controllers.split(",") if c.strip()]
-    unknown = [n for n in names if n not in control.CONTROLLERS]
-    if not names or unknown:
-        raise ScenarioError(f"--controllers: unknown {unknown or names!r}; valid: {', '.join(sorted(control.CONTROLLERS))}")
+    if not names:
+        raise ScenarioError(f"--controllers: no controller in {args.controllers!r}; valid: "
+                            f"{', '.join(control.controller_names())}, or module:Class")
+    for n in names:
+        try:
+            control.resolve_controller(n)
+        except ScenarioError as exc:
+            raise ScenarioError(f"--controllers: {exc}") from None
     ov = overrides_from(args)
     sc = load_scenario(args.scenario, overrides=ov)  # validate once before starting anything
     for n in names:
         load_scenario(args.scenario, overrides={**ov, "controller.name": n})
     out = writable_dir(args.out or Path("out") / sc.name)
-    jobs = [(args.scenario, {**ov, "controller.name": n}, str(out / n), False) for n in names]
+    jobs = [(args.scenario, {**ov, "controller.name": n}, str(out / folder_name(n)), False) for n in names]
     print(f"{sc.name}: running {', '.join(names)} ({sc.duration:g} s each) ...", flush=True)
     if args.jobs > 1 and len(jobs) > 1:
         with ProcessPoolExecutor(max_workers=min(args.jobs, len(jobs))) as pool:

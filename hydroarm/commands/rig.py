@@ -48,7 +48,9 @@ def add_parser(sub) -> None:
     r = rs.add_parser("run", help="run a scenario's controller on a rig, in real time")
     r.add_argument("rig_toml", metavar="RIG_TOML", help="rig TOML file, or a shipped config: bench, virtual, sim")
     r.add_argument("--scenario", required=True, help="scenario (reference, controller gains, payload schedule)")
-    r.add_argument("--controller", default=None, help="controller name (default: the scenario's)")
+    r.add_argument("--controller", default=None,
+                   help="controller: built-in, registered, or module:Class from the current folder "
+                        "(default: the scenario's)")
     r.add_argument("--duration", type=float, default=None, metavar="S",
                    help="trajectory duration (default: the scenario's)")
     r.add_argument("--approach", type=float, default=None, metavar="S",
@@ -158,6 +160,9 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="hydroarm")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     add_parser(sub)
+    from hydroarm.commands._common import add_cwd_to_path
+
+    add_cwd_to_path()
     args = parser.parse_args(["rig", *(sys.argv[1:] if argv is None else argv)])
     try:
         return int(args.func(args) or 0)

@@ -5,13 +5,15 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from hydroarm.commands._common import add_scenario_options, overrides_from, writable_dir
+from hydroarm.commands._common import add_scenario_options, folder_name, overrides_from, writable_dir
 
 
 def add_parser(sub) -> None:
     p = sub.add_parser("run", help="run one scenario", description=__doc__)
     add_scenario_options(p)
-    p.add_argument("--controller", metavar="NAME", help="controller (default: the scenario's)")
+    p.add_argument("--controller", metavar="NAME",
+                   help="controller: built-in, registered, or module:Class from the current folder "
+                        "(default: the scenario's)")
     p.add_argument("--viz", action="store_true", help="live MeshCat view during the run")
     pace = p.add_mutually_exclusive_group()
     pace.add_argument("--realtime", dest="realtime", action="store_true", default=True,
@@ -30,7 +32,7 @@ def run(args) -> int:
     if args.controller:
         ov["controller.name"] = args.controller
     sc = load_scenario(args.scenario, overrides=ov)
-    out = writable_dir(args.out or Path("out") / f"{sc.name}-{sc.controller.name}")
+    out = writable_dir(args.out or Path("out") / f"{sc.name}-{folder_name(sc.controller.name)}")
     try:
         res = simulate(sc, progress=not args.no_progress, viz=args.viz, realtime=args.realtime)
     except SimulationDiverged as exc:

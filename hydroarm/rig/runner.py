@@ -1,7 +1,7 @@
 """A whole rig run from a rig TOML and a scenario: what ``hydroarm rig run`` does.
 
 :func:`run_rig` loads the rig config and the scenario, builds the scenario's controller with its
-nominal model (:func:`hydroarm.control.registry.make_controller`, as the simulator does), makes
+nominal model (:func:`hydroarm.sim.simulate.build_controller`, the simulator's factory), makes
 the rig (:func:`make_rig`), reads the start pose, builds the reference (an approach from that
 pose, then the scenario's trajectory: :func:`hydroarm.rig.reference.reference_table`) and runs
 :func:`hydroarm.rig.loop.run_loop` with the config's safety limits, logging to
@@ -49,28 +49,28 @@ def make_rig(config: RigConfig, scenario=None) -> Rig:
 
 
 def build_rig_controller(scenario, name: str | None, rate_hz: float):
-    """The scenario's controller (or ``name``) at the loop's period, with its nominal model."""
-    from hydroarm.actuators import ArmActuators
-    from hydroarm.arm import load_arm
-    from hydroarm.control.registry import make_controller
-    from hydroarm.sim.simulate import resolve_urdf
+    """The scenario's controller (or ``name``: built-in, registered or ``module:Class``) at the
+    loop's period, with its nominal model: :func:`hydroarm.sim.simulate.build_controller`."""
+    from hydroarm.sim.simulate import build_controller
 
-    c = scenario.controller
-    return make_controller(name or c.name, arm=load_arm(resolve_urdf(c.urdf)), actuators=ArmActuators.paper(),
-                           dt=1.0 / rate_hz, preset=c.preset, gains=c.gains, voltage_limit=c.voltage_limit)
+    return build_controller(scenario, name, dt=1.0 / rate_hz)
 
 
 def _default_out(config: RigConfig, scenario, controller_name: str) -> Path:
     stamp = time.strftime("%Y%m%d-%H%M%S")
-    return Path(config.log.directory) / f"{stamp}-{scenario.name}-{controller_name}"
+    safe = controller_name.replace(":", ".").replace("/", "_")
+    return Path(config.log.directory) / f"{stamp}-{scenario.name}-{safe}"
 
 
-def run_rig(rig_config: str | Path | RigConfig, scenario_name: str, controller_name: str | None = None, *,
+def run_rig(rig_config: str | Path | RigConfig, scenario_name: str, controller=None, *,
             duration: float | None = None, approach_s: float | None = None, out: str | Path | None = None,
             viz: bool = False, overrides: dict | None = None, rig_overrides: dict | None = None,
             realtime: bool = True, rt_priority: int | None = None, announce=print) -> LoopReport:
-    """Run ``scenario_name`` with ``controller_name`` (default the scenario's) on the rig of
-    ``rig_config`` (a shipped name, a TOML path or a :class:`RigConfig`).
+    """Run ``scenario_name`` with ``controller`` on the rig of ``rig_config`` (a shipped name, a
+    TOML path or a :class:`RigConfig`).
+
+    ``controller``: a name (built-in, registered or ``module:Class``; default the scenario's) or a
+    controller object whose ``dt`` is the rig's period (1 / ``rate_hz``).
 
     ``duration``: of the trajectory [s] (default the scenario's); ``approach_s``: time to move
     from the start pose (at rest) to q_d(0), q̇_d(0) (default 2 s when they differ by more than
@@ -85,12 +85,14 @@ def run_rig(rig_config: str | Path | RigConfig, scenario_name: str, controller_n
 
     config = rig_config if isinstance(rig_config, RigConfig) else load_rig_config(rig_config, rig_overrides)
     scenario = load_scenario(scenario_name, overrides)
-    controller = build_rig_controller(scenario, controller_name, config.rate_hz)
+    if controller is None or isinstance(controller, str):
+        controller = build_rig_controller(scenario, controller, config.rate_hz)
     arm = load_arm(resolve_urdf(scenario.arm.urdf))
     duration = scenario.duration if duration is None else float(duration)
     if not duration > 0.0:
         raise ScenarioError(f"--duration must be > 0 [s], got {duration!r}")
-    out = Path(out) if out is not None else _default_out(config, scenario, controller.name)
+    label = getattr(controller, "name", "") or type(controller).__name__
+    out = Path(out) if out is not None else _default_out(config, scenario, label)
     limits = SafetyLimits.from_section(config.safety)
     with terminate_as_exit():
         rig = make_rig(config, scenario)
@@ -108,7 +110,7 @@ def run_rig(rig_config: str | Path | RigConfig, scenario_name: str, controller_n
                 payload = lambda t: pay(max(0.0, t - approach_s))  # noqa: E731 - the schedule after the approach
             else:
                 payload = scenario.payload.mass_at
-            announce(f"hydroarm rig run: {controller.name} on {config.name} ({config.kind}, {rig.clock} clock) at "
+            announce(f"hydroarm rig run: {label} on {config.name} ({config.kind}, {rig.clock} clock) at "
                      f"{config.rate_hz:g} [Hz]: {scenario.name}, approach {approach_s:g} [s] + {duration:g} [s]; "
                      f"log {out}")
             feed = None

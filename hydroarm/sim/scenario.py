@@ -113,7 +113,7 @@ class ReferenceSection:
 
 @dataclass(frozen=True)
 class ControllerSection:
-    name: str = field("afbsmc", doc="controller name (hydroarm.control.CONTROLLERS)")
+    name: str = field("afbsmc", doc="controller: built-in (hydroarm.control.CONTROLLERS), registered, or module:Class")
     preset: str = field("hydroarm", doc="gain preset: paper-sim, paper-exp, hydroarm (docs/parameters.md)")
     gains: dict = field(default_factory=dict, doc="gain overrides, e.g. lambda = [60, 60, 50]")
     urdf: str = field("hydroarm.urdf", doc="the controller's nominal arm model (no payload)")
@@ -254,10 +254,10 @@ def _validate_semantics(sc: Scenario) -> None:
     """Checks that need other layers: controller name, URDF, reachability of the reference."""
     from hydroarm import control
 
-    names = getattr(control, "CONTROLLERS", None)
-    if names is not None and sc.controller.name not in names:
-        raise ScenarioError(f"controller.name: unknown controller {sc.controller.name!r}; "
-                            f"valid: {', '.join(sorted(names))}")
+    try:
+        control.resolve_controller(sc.controller.name)  # built-in, registered or module:Class
+    except ScenarioError as exc:
+        raise ScenarioError(f"controller.name: {exc}") from None
     presets = getattr(control, "PRESETS", None)
     if presets is not None and sc.controller.preset not in presets:
         raise ScenarioError(f"controller.preset: unknown preset {sc.controller.preset!r}; "
