@@ -248,11 +248,27 @@ def record_of(cmd) -> np.ndarray | None:
 
 
 class Controller(abc.ABC):
-    """One control law behind the interface the simulator and the rig loop share.
+    """One control law behind the interface the simulator and the rig loop share (docs/controllers.md).
 
     Subclasses set the class attribute ``name`` (a short identifier used in logs and benchmark
     keys, e.g. ``"afbsmc"``), call ``super().__init__(dt)``, and implement :meth:`reset` and
-    :meth:`update`. ``update`` is called once per period ``dt`` with the sample time ``t``.
+    :meth:`update`. ``update`` is called once per period ``dt`` [s] with the sample time
+    ``t = k·dt`` [s], after :meth:`reset`; the loops check that ``dt`` is their period.
+
+    Units: q [rad], q̇ [rad/s], p [Pa] absolute as ``[P1_1, P2_1, P1_2, P2_2, P1_3, P2_3]``, the
+    reference in rad, rad/s, rad/s², the command u in volts (the valves saturate at ±15 V).
+
+    Signs: a positive command drives its actuator's position y positive. Joints 1 and 2 are
+    rotary (y = q, J_a = 1): +u makes q grow. Joint 3 is the cylinder through the hinge, with
+    J_a3 = dy/dq3 < 0: **a positive command on joint 3 extends the cylinder and closes the
+    elbow (q3 falls)**, so a joint-space law needs the opposite sign there (a PD with a positive
+    joint-3 gain drives the elbow away from its reference).
+
+    A controller may rely on: the measurement being of the state at ``t`` (read-only, finite
+    float64 arrays; ``qd`` an estimate when ``measurement.qd_measured`` is False); the command
+    being held over [t, t + dt) in the simulator (one period later on a rig with I/O latency);
+    nothing else about the plant (no payload, no true parameters). An attribute ``model_arm``
+    (the nominal :class:`~hydroarm.arm.Arm`) is used for the logged true load torque.
     """
 
     name: str = ""
