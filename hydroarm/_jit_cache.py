@@ -34,6 +34,7 @@ KERNEL_FILES: tuple[str, ...] = (
     "hydroarm.sensors",
     "hydroarm.sim._rigid",
     "hydroarm.sim._rk4",
+    "hydroarm.sim.step",
 )
 
 

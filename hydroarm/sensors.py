@@ -221,6 +221,27 @@ class SensorModel:
         self._i += 1
         return row
 
+    def noise_rows(self, n: int) -> np.ndarray:
+        """The next ``n`` samples' noise (shape (n, 12), the stream advanced past them), for a
+        loop that calls :attr:`kernel` itself (the simulator): sample i is measured by
+        ``kernel(t, x, rows[i], *kernel_args, out)``."""
+        rest = self._noise[self._i:]
+        self._i = len(self._noise)
+        if len(rest) >= n:
+            self._i -= len(rest) - n
+            return rest[:n]
+        return np.concatenate([rest, self.rng.standard_normal((n - len(rest), 12))])
+
+    @property
+    def kernel(self):
+        """The compiled measurement ``kernel(t, x, noise_row, *kernel_args, out)`` (see :meth:`measure_into`)."""
+        return _measure
+
+    @property
+    def kernel_args(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The configuration and the velocity estimator's state the kernel works on."""
+        return self._cfg, self._scal, self._est
+
     def measure_into(self, t: float, x, out: np.ndarray) -> None:
         """The measurement of sample time ``t`` [s] from state ``x`` into ``out`` (12 floats:
         q [rad], q̇ [rad/s], p [Pa]); ``x`` float64 with at least 12 entries."""

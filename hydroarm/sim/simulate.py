@@ -26,7 +26,15 @@ from hydroarm.sim._rk4 import state_within
 from hydroarm.sim.plant import Plant
 from hydroarm.sim.reference import evaluate_reference
 from hydroarm.sim.result import Result
-from hydroarm.sim.step import SIM_COLUMNS, ControlStep, Layout, plant_terms, unchecked_measurement, unchecked_reference
+from hydroarm.sim.step import (
+    SIM_COLUMNS,
+    ControlStep,
+    Layout,
+    ee_positions,
+    plant_terms,
+    unchecked_measurement,
+    unchecked_reference,
+)
 
 __all__ = ["build_controller", "build_plant", "check_period", "nominal_arm", "resolve_urdf", "simulate"]
 
@@ -160,8 +168,8 @@ def simulate(scenario, progress: bool = True, viz=False, controller=None, contro
     ref[:, 0:3], ref[:, 3:6], ref[:, 6:9] = q_d, qd_d, qdd_d
     if not np.isfinite(ref).all():
         raise ScenarioError(f"reference {sc.reference.type!r} is not finite on the run's time grid")
-    refs = (np.array(q_d), np.array(qd_d), np.array(qdd_d))
-    for a in refs:
+    q_ro, qd_ro, qdd_ro = (np.array(a) for a in (q_d, qd_d, qdd_d))
+    for a in (q_ro, qd_ro, qdd_ro):
         a.setflags(write=False)
     states = rows[:, layout.block("STATE")]
     meas = rows[:, layout.block("MEAS")]
@@ -176,7 +184,10 @@ def simulate(scenario, progress: bool = True, viz=False, controller=None, contro
     wall0 = time.perf_counter()
     qd_measured = sensors.measures_velocity
     dt, sub = sc.dt_plant, sc.substeps
-    measure_into = sensors.measure_into
+    measure, (s_cfg, s_scal, s_est) = sensors.kernel, sensors.kernel_args
+    noise = sensors.noise_rows(N)  # the stream of N samples, drawn at once
+    seen = meas.view()
+    seen.flags.writeable = False  # the controller gets read-only views of the measurement rows
     next_change = pay_times[1][0] - 1e-12 if len(pay_times) > 1 else np.inf
     k = 0
     try:
@@ -187,12 +198,10 @@ def simulate(scenario, progress: bool = True, viz=False, controller=None, contro
                     plant.set_payload(pay_times[next_pay][1])
                     next_pay += 1
                 next_change = pay_times[next_pay][0] - 1e-12 if next_pay < len(pay_times) else np.inf
-            row = rows[k]
             states[k] = x[0:12]
-            mk = meas[k]
-            measure_into(tk, x, mk)
-            u = control(row, tk, unchecked_measurement(tk, mk, qd_measured),
-                        unchecked_reference(refs[0][k], refs[1][k], refs[2][k]))
+            measure(tk, x, noise[k], s_cfg, s_scal, s_est, meas[k])
+            u = control(rows[k], tk, unchecked_measurement(tk, seen[k], qd_measured),
+                        unchecked_reference(q_ro[k], qd_ro[k], qdd_ro[k]))
             plant.step(x, u, dt, sub)
             if not state_within(x, VELOCITY_BOUND, PRESSURE_BOUND):
                 _check(x, tk + sc.dt_control)
@@ -259,10 +268,5 @@ def _check(x, t):
 
 
 def _kinematics(series, arm):
-    n = len(series["t"])
-    ee = np.empty((n, 3))
-    ee_d = np.empty((n, 3))
-    for i in range(n):
-        ee[i] = arm.ee_position(series["q"][i])
-        ee_d[i] = arm.ee_position(series["q_d"][i])
-    series["ee"], series["ee_d"] = ee, ee_d
+    series["ee"] = ee_positions(arm, series["q"])
+    series["ee_d"] = ee_positions(arm, series["q_d"])

@@ -35,10 +35,11 @@ from hydroarm.control.interface import (
     record_of,
 )
 from hydroarm.errors import SimulationDiverged
+from hydroarm.sim import _rigid
 from hydroarm.sim._rk4 import sample_terms
 from hydroarm.sim.result import LOOP_SERIES, SERIES
 
-__all__ = ["LOG_COLUMNS", "SIM_COLUMNS", "ControlStep", "Layout", "plant_terms"]
+__all__ = ["LOG_COLUMNS", "SIM_COLUMNS", "ControlStep", "Layout", "ee_positions", "plant_terms"]
 
 _BLOCKS = (
     ("STATE", ("q", "qd", "p")),
@@ -130,7 +131,7 @@ class ControlStep:
         return self._write_command(row, t, cmd)
 
     def _call_record(self, row, t, measurement, reference) -> np.ndarray:
-        row[self._cmd] = self._record(t, measurement, reference).reshape(-1)
+        row[self._cmd] = self._record(t, measurement, reference).ravel()
         return row[self._u]
 
     def _write_command(self, row, t, cmd) -> np.ndarray:
@@ -142,7 +143,10 @@ class ControlStep:
             except (AttributeError, TypeError, ValueError):
                 raise SimulationDiverged(f"t = {t:.4f} [s]: the controller returned {type(cmd).__name__}, "
                                          f"not a Command") from None
-            if u.shape != (3,) or not all(map(math.isfinite, u.tolist())):
+            if u.shape != (3,):
+                raise SimulationDiverged(f"t = {t:.4f} [s]: the controller's command u must have shape (3,), "
+                                         f"got shape {u.shape}")
+            if not all(map(math.isfinite, u.tolist())):
                 raise SimulationDiverged(f"t = {t:.4f} [s]: controller returned a non-finite command u = {u}")
         diag = getattr(cmd, "diagnostics", None)
         for name, at in self._cols:
@@ -155,9 +159,9 @@ class ControlStep:
 
 
 def unchecked_measurement(t: float, values: np.ndarray, qd_measured: bool) -> Measurement:
-    """A :class:`Measurement` over ``values`` = [q (3), q̇ (3), p (6)] (read-only views), without
-    the constructor's checks: for the sensor model's own output, finite whenever the state is."""
-    values.setflags(write=False)
+    """A :class:`Measurement` over ``values`` = [q (3), q̇ (3), p (6)] (a read-only array: the
+    fields are views of it), without the constructor's checks: for the sensor model's own
+    output, finite whenever the state is."""
     m = object.__new__(Measurement)
     put = object.__setattr__
     put(m, "t", t)
@@ -189,7 +193,7 @@ def plant_terms(plant, nominal, states: np.ndarray, payload: np.ndarray) -> np.n
     """(n, 3, 3): per logged state [q, q̇, p] (shape (n, 12)), rows τ [N·m], x3 [N·m or N] and the
     true load torque d of Eq. 2 [N·m] against the ``nominal`` arm, with the plant's payload of
     each sample (``payload`` [kg], shape (n,)). The plant's payload is restored after."""
-    from hydroarm.sim import _rigid, _rk4
+    from hydroarm.sim import _rk4
 
     n = len(states)
     out = np.zeros((n, 3, 3))
@@ -227,6 +231,48 @@ def plant_terms(plant, nominal, states: np.ndarray, payload: np.ndarray) -> np.n
                     out[a + i, 2] = nominal.inverse_dynamics(x[0:3], x[3:6], qdd) - ja * x3
     finally:
         plant.set_payload(keep)
+    return out
+
+
+@njit(cache=True)
+def _ee_rows(body, tip, qs, out):
+    """End-effector positions [m] of the chain ``body`` (:mod:`hydroarm.sim._rigid` layout) at
+    the joint angles ``qs`` (n, 3): the base placement of joint i is R_i, p_i, then a rotation by
+    q_i about its unit axis (Rodrigues); ``tip`` is the point in joint 3's frame."""
+    for k in range(qs.shape[0]):
+        R = np.eye(3)
+        p = np.zeros(3)
+        for i in range(3):
+            b = i * _rigid.NB
+            Rp = body[b:b + 9].reshape(3, 3)
+            p = p + R @ body[b + 9:b + 12]
+            x, y, z = body[b + 12], body[b + 13], body[b + 14]
+            c, s = math.cos(qs[k, i]), math.sin(qs[k, i])
+            C = 1.0 - c
+            Rq = np.array([[c + x * x * C, x * y * C - z * s, x * z * C + y * s],
+                           [y * x * C + z * s, c + y * y * C, y * z * C - x * s],
+                           [z * x * C - y * s, z * y * C + x * s, c + z * z * C]])
+            R = R @ (Rp @ Rq)
+        out[k] = p + R @ tip
+
+
+def ee_positions(arm, qs: np.ndarray) -> np.ndarray:
+    """End-effector positions [m] (n, 3) of ``arm`` at joint angles ``qs`` (n, 3): one compiled
+    pass for a 3-joint revolute chain with the end effector on joint 3 (tested against
+    ``Arm.ee_position``), else ``Arm.ee_position`` sample by sample."""
+    qs = np.ascontiguousarray(qs, dtype=np.float64)
+    out = np.empty((len(qs), 3))
+    model = arm.model
+    frame = model.frames[arm.ee_frame_id]
+    try:
+        body = _rigid.pack_model(model) if frame.parentJoint == 3 else None
+    except (ValueError, AttributeError, TypeError):
+        body = None
+    if body is None:
+        for k in range(len(qs)):
+            out[k] = arm.ee_position(qs[k])
+        return out
+    _ee_rows(body, np.array(frame.placement.translation, dtype=np.float64), qs, out)
     return out
 
 
