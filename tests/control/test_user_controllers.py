@@ -6,9 +6,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hydroarm.control.registry import _REGISTERED
 
 from hydroarm import control
-from hydroarm.control.registry import _REGISTERED
 from hydroarm.errors import ParameterError, ScenarioError
 from hydroarm.sim import build_controller, load_scenario, simulate
 

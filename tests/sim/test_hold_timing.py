@@ -9,8 +9,8 @@ after stepping, moves the logged states away from the reference at the first sam
 """
 
 import numpy as np
-
 from hydroarm.control import Command, Controller
+
 from hydroarm.sim import build_plant, load_scenario, simulate
 
 N = 40

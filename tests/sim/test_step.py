@@ -5,10 +5,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hydroarm.control.interface import DIAGNOSTIC_FIELDS, RECORD_ROWS
 from hydroarm.urdf import path
 
 from hydroarm.arm import example_robot_urdf, load_arm
-from hydroarm.control.interface import DIAGNOSTIC_FIELDS, RECORD_ROWS
 from hydroarm.errors import SimulationDiverged
 from hydroarm.sim.step import LOG_COLUMNS, SIM_COLUMNS, ControlStep, Layout, ee_positions
 
