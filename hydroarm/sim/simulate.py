@@ -5,8 +5,11 @@ schedule and any model error, its own actuator parameters), the controller with 
 (the nominal URDF without payload and the paper's nominal actuators), the seeded sensor model and
 the reference, then runs. At each control sample t_k = k·dt_control: the payload is set for
 [t_k, t_k+1) (schedule times lie on the control grid, so changes fall exactly on step
-boundaries), the sensors measure, the controller computes u, the sample is logged, and the plant
-advances dt_control / dt_plant RK4 steps with u held. A NaN, an infinite value or a state past
+boundaries), the sensors measure (:class:`hydroarm.sensors.SensorModel`), the controller computes
+u and the sample is logged (:class:`hydroarm.sim.step.ControlStep`, the step the rig loop runs
+too), and the plant advances dt_control / dt_plant RK4 steps with u held. The log is one row per
+sample (:data:`hydroarm.sim.step.SIM_COLUMNS`); τ, x3, the true load torque of Eq. 2 and the
+end-effector positions are computed from the logged states after the loop, in compiled passes. A NaN, an infinite value or a state past
 its physical bound stops the run with :class:`~hydroarm.errors.SimulationDiverged`; the result
 up to then is kept (``result.status == "diverged"``) and attached to the exception.
 """
@@ -191,8 +194,7 @@ def simulate(scenario, progress: bool = True, viz=False, controller=None, contro
     next_change = pay_times[1][0] - 1e-12 if len(pay_times) > 1 else np.inf
     k = 0
     try:
-        for k in range(N):
-            tk = float(t[k])
+        for k, tk in enumerate(t.tolist()):
             if tk >= next_change:
                 while next_pay < len(pay_times) and tk >= pay_times[next_pay][0] - 1e-12:
                     plant.set_payload(pay_times[next_pay][1])
@@ -216,7 +218,6 @@ def simulate(scenario, progress: bool = True, viz=False, controller=None, contro
             bar.close()
         if view is not None and viz is True:  # a view the caller passed in stays open
             view.close()
-    wall = time.perf_counter() - wall0
     rows = rows[:k_end]
     # the payload of [t_k, t_k+1), as set in the loop (PayloadSchedule.mass_at)
     at = np.searchsorted(np.asarray(sc.payload.times), t[:k_end] + 1e-12, side="right") - 1
@@ -226,6 +227,7 @@ def simulate(scenario, progress: bool = True, viz=False, controller=None, contro
         terms[:, 0], terms[:, 1], terms[:, 2])
     series = layout.series(rows, k_end)
     _kinematics(series, arm)
+    wall = time.perf_counter() - wall0  # the loop and the log's columns computed after it
     meta = {"controller": getattr(ctrl, "name", type(ctrl).__name__), "wall_time_s": wall,
             "hydroarm_version": __version__, "scenario": sc.name}
     result = Result(series, sc.to_toml(), status, message, meta)
