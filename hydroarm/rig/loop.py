@@ -48,7 +48,7 @@ from hydroarm.errors import HydroarmError, ParameterError, RigError
 from hydroarm.rig.safety import SafetyLimits, SafetyMonitor, Watchdog
 from hydroarm.rig.signals import StopSignals
 from hydroarm.rig.timing import Pacer, realtime_priority, timing_summary
-from hydroarm.sim.step import LOG_COLUMNS, ControlStep, Layout
+from hydroarm.sim.step import LOG_COLUMNS, ControlStep, Layout, ee_positions
 
 __all__ = ["LOG_COLUMNS", "LoopReport", "run_loop"]  # LOG_COLUMNS: hydroarm.sim.step
 
@@ -396,8 +396,8 @@ def run_loop(rig, controller, reference, *, rate_hz: float = 1000.0, duration: f
         extra = {}
         s = log.series() if i else None
         if arm is not None and i:
-            extra["ee"] = np.array([arm.ee_position(q) for q in s["q"]])
-            extra["ee_d"] = np.array([arm.ee_position(q) for q in s["q_d"]])
+            extra["ee"] = ee_positions(arm, s["q"])
+            extra["ee_d"] = ee_positions(arm, s["q_d"])
         terms_of = getattr(rig, "plant_terms", None)
         if terms_of is not None and i:  # a simulated rig knows its plant: τ, x3 and the true load torque
             from hydroarm.sim.simulate import nominal_arm
