@@ -2,6 +2,13 @@
 
 ``sim.paper-sim-sine.wall_s`` is the wall time of ``simulate`` (best of 2 runs, after one short
 warm-up run that loads numba's cache); ``sim.plant.step_us`` the cost of one RK4 plant step.
+
+``sim.loop_over_plant_ratio`` is the closed loop's cost over the plant's alone: ``simulate`` of
+the 20 s sine case (AFBSMC; sensors, controller, log, everything a run returns) over the same
+plant stepped open loop for the same 200,000 RK4 steps (``plant.step`` once per control period,
+a constant command). Both are CPU time of this process (``time.process_time``, best of 2), which
+a shared machine's other load disturbs less than wall time. ``sim.<controller>.loop_over_plant_ratio``
+is the same for the other built-in controllers.
 """
 
 from __future__ import annotations
@@ -9,6 +16,36 @@ from __future__ import annotations
 import time
 
 import numpy as np
+
+
+def _open_loop_cpu_s(sc) -> float:
+    from hydroarm.sim import build_plant
+
+    plant = build_plant(sc)
+    x = plant.initial_state(sc.initial.q, sc.initial.qd)
+    u = np.array([0.3, -0.2, 0.1])
+    plant.step(x, u, sc.dt_plant, sc.substeps)
+    x = plant.initial_state(sc.initial.q, sc.initial.qd)
+    t0 = time.process_time()
+    for _ in range(sc.n_control):
+        plant.step(x, u, sc.dt_plant, sc.substeps)
+    return time.process_time() - t0
+
+
+def loop_over_plant_ratio(controller: str, repeats: int = 2) -> float:
+    """CPU time of the 20 s sine case with ``controller`` over the open-loop plant (module docstring)."""
+    from hydroarm.sim import load_scenario, simulate
+
+    sc = load_scenario("paper-sim-sine", overrides={"controller.name": controller})
+    simulate(load_scenario("paper-sim-sine", overrides={"duration": 0.1, "controller.name": controller}),
+             progress=False)
+    closed, plant = [], []
+    for _ in range(repeats):  # alternately, so a change of the machine's load hits both
+        t0 = time.process_time()
+        simulate(sc, progress=False)
+        closed.append(time.process_time() - t0)
+        plant.append(_open_loop_cpu_s(sc))
+    return min(closed) / min(plant)
 
 
 def run() -> dict:
@@ -30,4 +67,8 @@ def run() -> dict:
     for _ in range(n // 10):
         plant.step(x, u, 1e-4, 10)
     step_us = (time.perf_counter() - t0) / n * 1e6
-    return {"sim.paper-sim-sine.wall_s": min(walls), "sim.plant.step_us": step_us}
+    out = {"sim.paper-sim-sine.wall_s": min(walls), "sim.plant.step_us": step_us,
+           "sim.loop_over_plant_ratio": loop_over_plant_ratio("afbsmc")}
+    for name in ("fbsmc", "bsmc", "pid"):
+        out[f"sim.{name}.loop_over_plant_ratio"] = loop_over_plant_ratio(name)
+    return out
