@@ -106,3 +106,12 @@ def test_an_unimportable_module_is_one_line_exit_2(tmp_path):
                 cwd=tmp_path)
     assert done.returncode == 2 and len(done.stderr.strip().splitlines()) == 1, done.stderr
     assert "cannot import module 'no_such_module'" in done.stderr
+
+
+def test_hydroarm_compare_with_a_module_class_controller(tmp_path):
+    done = _cli("compare", "paper-sim-sine", "--controllers", "pid,examples.custom_pd:JointPD", "--set",
+                "duration=0.2", "--jobs", "1", "--out", str(tmp_path / "cmp"), cwd=ROOT)
+    assert done.returncode == 0, done.stdout + done.stderr
+    res = load_result(tmp_path / "cmp" / "examples.custom_pd.JointPD")
+    assert res.meta["controller"] == "joint-pd" and len(res) == 200
+    assert "examples.custom_pd:JointPD" in (tmp_path / "cmp" / "metrics.md").read_text()
