@@ -27,7 +27,6 @@ import numpy as np
 from numba import njit
 
 from hydroarm.control.interface import (
-    DIAGNOSTIC_FIELDS,
     RECORD_ROWS,
     Command,
     Measurement,
@@ -49,6 +48,10 @@ _BLOCKS = (
     ("TERMS", ("tau", "x3", "tau_load")),
 )
 _BLOCKED = tuple(name for _, names in _BLOCKS for name in names)
+
+_UNLOGGED = [name for name in _BLOCKED if name not in SERIES]
+if _UNLOGGED:  # a new Diagnostics field needs its series (name, width, unit) in SERIES
+    raise ImportError(f"hydroarm.sim.result.SERIES has no entry for {', '.join(_UNLOGGED)}")
 
 #: Row layout of a simulator run: every series of SERIES, name -> width (0: 1-D), blocks first.
 SIM_COLUMNS: dict[str, int] = {name: SERIES[name][0] for name in _BLOCKED}
@@ -274,12 +277,3 @@ def ee_positions(arm, qs: np.ndarray) -> np.ndarray:
         return out
     _ee_rows(body, np.array(frame.placement.translation, dtype=np.float64), qs, out)
     return out
-
-
-def check_diagnostic_names() -> None:
-    """The CMD block names the diagnostics of :class:`~hydroarm.control.Diagnostics` (import-time check)."""
-    if tuple(_CMD_NAMES[1:]) != DIAGNOSTIC_FIELDS:
-        raise AssertionError("RECORD_ROWS must be u followed by DIAGNOSTIC_FIELDS")
-
-
-check_diagnostic_names()
