@@ -241,22 +241,38 @@ def plant_terms(plant, nominal, states: np.ndarray, payload: np.ndarray) -> np.n
 def _ee_rows(body, tip, qs, out):
     """End-effector positions [m] of the chain ``body`` (:mod:`hydroarm.sim._rigid` layout) at
     the joint angles ``qs`` (n, 3): the base placement of joint i is R_i, p_i, then a rotation by
-    q_i about its unit axis (Rodrigues); ``tip`` is the point in joint 3's frame."""
+    q_i about its unit axis (Rodrigues); ``tip`` is the point in joint 3's frame. Scalar loops,
+    no temporaries (numba's 3×3 ``@`` goes through BLAS, whose call costs more than the sum)."""
+    R = np.empty((3, 3))
+    T = np.empty((3, 3))
+    Rq = np.empty((3, 3))
     for k in range(qs.shape[0]):
-        R = np.eye(3)
-        p = np.zeros(3)
+        for r in range(3):
+            for c in range(3):
+                R[r, c] = 1.0 if r == c else 0.0
+        p0 = p1 = p2 = 0.0
         for i in range(3):
             b = i * _rigid.NB
-            Rp = body[b:b + 9].reshape(3, 3)
-            p = p + R @ body[b + 9:b + 12]
+            tx, ty, tz = body[b + 9], body[b + 10], body[b + 11]
+            p0 += R[0, 0] * tx + R[0, 1] * ty + R[0, 2] * tz
+            p1 += R[1, 0] * tx + R[1, 1] * ty + R[1, 2] * tz
+            p2 += R[2, 0] * tx + R[2, 1] * ty + R[2, 2] * tz
             x, y, z = body[b + 12], body[b + 13], body[b + 14]
             c, s = math.cos(qs[k, i]), math.sin(qs[k, i])
             C = 1.0 - c
-            Rq = np.array([[c + x * x * C, x * y * C - z * s, x * z * C + y * s],
-                           [y * x * C + z * s, c + y * y * C, y * z * C - x * s],
-                           [z * x * C - y * s, z * y * C + x * s, c + z * z * C]])
-            R = R @ (Rp @ Rq)
-        out[k] = p + R @ tip
+            Rq[0, 0], Rq[0, 1], Rq[0, 2] = c + x * x * C, x * y * C - z * s, x * z * C + y * s
+            Rq[1, 0], Rq[1, 1], Rq[1, 2] = y * x * C + z * s, c + y * y * C, y * z * C - x * s
+            Rq[2, 0], Rq[2, 1], Rq[2, 2] = z * x * C - y * s, z * y * C + x * s, c + z * z * C
+            for r in range(3):  # T = R · R_i (the placement's rotation, row-major in body)
+                for c2 in range(3):
+                    T[r, c2] = (R[r, 0] * body[b + c2] + R[r, 1] * body[b + 3 + c2]
+                                + R[r, 2] * body[b + 6 + c2])
+            for r in range(3):  # R = T · Rq
+                for c2 in range(3):
+                    R[r, c2] = T[r, 0] * Rq[0, c2] + T[r, 1] * Rq[1, c2] + T[r, 2] * Rq[2, c2]
+        out[k, 0] = p0 + R[0, 0] * tip[0] + R[0, 1] * tip[1] + R[0, 2] * tip[2]
+        out[k, 1] = p1 + R[1, 0] * tip[0] + R[1, 1] * tip[1] + R[1, 2] * tip[2]
+        out[k, 2] = p2 + R[2, 0] * tip[0] + R[2, 1] * tip[1] + R[2, 2] * tip[2]
 
 
 def ee_positions(arm, qs: np.ndarray) -> np.ndarray:
