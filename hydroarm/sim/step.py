@@ -102,6 +102,11 @@ class Layout:
 _CMD_NAMES = RECORD_ROWS
 
 
+def _owner(cls: type, attr: str) -> type | None:
+    """The class of ``cls``'s MRO that defines ``attr``."""
+    return next((k for k in cls.__mro__ if attr in k.__dict__), None)
+
+
 class ControlStep:
     """The controller's part of one sample: ``u = step(row, t_k, measurement, reference)``.
 
@@ -117,8 +122,12 @@ class ControlStep:
         self._cmd = layout.block("CMD")
         self._u = layout["u"]
         self._cols = [(name, layout[name]) for name in _CMD_NAMES]
-        # the built-in controllers hand over their record (checked finite by their kernels)
+        # the built-in controllers hand over their record (checked finite by their kernels); not
+        # a subclass that overrides update alone: its update is what runs
         self._record = getattr(controller, "update_record", None)
+        if self._record is not None and _owner(type(controller), "update") is not _owner(
+                type(controller), "update_record"):
+            self._record = None
         #: ``run(row, t, measurement, reference) -> u``, the same as calling the step
         self.run = self._call_record if self._record is not None else self._call
 

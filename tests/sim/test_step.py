@@ -66,3 +66,27 @@ def test_a_duck_typed_command_is_checked_and_logged():
     for bad, msg in (([1.0, np.nan, 0.0], "non-finite command"), ([1.0, 2.0], r"shape \(3,\)")):
         with pytest.raises(SimulationDiverged, match=msg):
             ControlStep(_Duck(bad), lay)(row, 0.0, None, None)
+
+
+def test_a_subclass_overriding_update_alone_runs_its_update():
+    """A user's subclass of a built-in that changes ``update`` is run through that ``update``,
+    not through the parent's compiled record."""
+    from hydroarm.actuators import ArmActuators
+    from hydroarm.control import BSMC, Command, Measurement, Reference
+
+    arm, acts = load_arm(), ArmActuators.paper()
+    class Halved(BSMC):
+        name = "halved"
+
+        def update(self, t, m, r):
+            return Command(0.5 * super().update(t, m, r).u)
+
+    lay = Layout(SIM_COLUMNS)
+    q = np.array([0.1, 0.6, 0.8])
+    m = Measurement(0.0, q, np.zeros(3), acts.initial_pressures(q, arm.gravity(q)))
+    r = Reference.hold(q + 0.01)
+    full = BSMC(arm, acts, 1e-3)
+    half = Halved(arm, acts, 1e-3)
+    u_full = np.array(ControlStep(full, lay)(np.zeros(lay.width), 0.0, m, r))
+    u_half = ControlStep(half, lay)(np.zeros(lay.width), 0.0, m, r)
+    assert np.abs(u_full).max() > 0.1 and np.allclose(u_half, 0.5 * u_full, rtol=1e-12)
