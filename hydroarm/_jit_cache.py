@@ -45,8 +45,10 @@ KERNEL_FILES: tuple[str, ...] = (
     "hydroarm.control.observer",
     "hydroarm.gym._batch",
     "hydroarm.sim._dopri",
+    "hydroarm.sensors",
     "hydroarm.sim._rigid",
     "hydroarm.sim._rk4",
+    "hydroarm.sim.step",
 )
 
 #: Modules that compile nothing but whose values the kernels compile in as constants.
