@@ -146,6 +146,9 @@ class SensorModel:
         fc = float(velocity_cutoff_hz)
         if not (math.isfinite(fc) and fc > 0.0):
             raise ParameterError(f"velocity cutoff must be > 0 [Hz], got {velocity_cutoff_hz!r}")
+        self.angle_noise_rad = float(angle_noise_rad)
+        self.velocity_noise_rad_s = float(velocity_noise_rad_s)
+        self.pressure_noise_Pa = float(pressure_noise_Pa)
         self.encoder = encoder
         self.adc = adc
         self.velocity = velocity

@@ -28,10 +28,10 @@ from hydroarm.errors import ScenarioError
 from hydroarm.gym._batch import finish_step
 from hydroarm.gym.config import EnvConfig, Randomisation, make_config
 from hydroarm.schema import build, to_dict
+from hydroarm.sensors import SensorModel
 from hydroarm.sim.plant import Plant
 from hydroarm.sim.reference import evaluate_reference
 from hydroarm.sim.scenario import load_scenario
-from hydroarm.sim.sensors import SensorModel
 from hydroarm.sim.simulate import build_plant, divergence_bounds
 
 __all__ = ["HydroarmEnv", "ReachEnv", "TrackEnv"]
@@ -195,7 +195,7 @@ class HydroarmEnv(gym.Env):
             s = dataclasses.replace(s, angle_noise_rad=s.angle_noise_rad * noise,
                                     velocity_noise_rad_s=s.velocity_noise_rad_s * noise,
                                     pressure_noise_Pa=s.pressure_noise_Pa * noise)
-        self.sensors = SensorModel(s, self.dt, sensor_seed)
+        self.sensors = SensorModel.from_scenario(dataclasses.replace(self.scenario, sensors=s), seed=sensor_seed)
 
         q0, qd0 = self._q0, self._qd0
         if self.task == "track" and self.config.initial == "reference":
@@ -222,9 +222,11 @@ class HydroarmEnv(gym.Env):
             self._ref9 = np.ascontiguousarray(np.hstack(self._ref))
         if self.target is not None:
             self._obs[21:24] = self.target
-        self.sensors.reset(self.x[0:3])
-        sec = self.sensors.section
-        self._fast_sensors = self.sensors.measures_velocity and not self.sensors.resolution_rad
+        self.sensors.reset()
+        sec = self.sensors
+        # noise only (no encoder counts, ADC codes or velocity estimate): the batch kernel adds it
+        sm = self.sensors
+        self._fast_sensors = sm.measures_velocity and sm.encoder is None and sm.adc is None
         self._std[:] = sec.angle_noise_rad, sec.velocity_noise_rad_s, sec.pressure_noise_Pa
         self.payload_changed = False
         self._finish()
@@ -287,7 +289,7 @@ class HydroarmEnv(gym.Env):
         if self._fast_sensors:  # SensorModel.measure without quantisation or velocity estimate
             self._noise[:] = self.sensors.rng.standard_normal(12)
         else:
-            q_m, v_m, p_m = self.sensors.measure(x[0:3], x[3:6], x[6:12])
+            q_m, v_m, p_m = self.sensors.measure(self.t, x)
             self._meas[0:3], self._meas[3:6], self._meas[6:12] = q_m, v_m, p_m
         return finish_step(x, self._k, self._a, self._a_prev, self._fast_sensors, self._noise, self._std,
                            self._meas, self._ref9, self._e_scale, self._lo, self._hi, self._p_scale,

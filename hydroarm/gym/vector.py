@@ -157,7 +157,7 @@ class BatchVectorEnv(VectorEnv):
                 env.sensors.rng.standard_normal(12, out=self.NOISE[i])
             else:
                 x = self.X[i]
-                q_m, v_m, p_m = env.sensors.measure(x[0:3], x[3:6], x[6:12])
+                q_m, v_m, p_m = env.sensors.measure(env.t, x)
                 m = self.MEAS[i]
                 m[0:3], m[3:6], m[6:12] = q_m, v_m, p_m
         finish_batch(self.X, K, A, self.A_prev, self._fast, self.NOISE, self.STD, self.MEAS, self.REF,

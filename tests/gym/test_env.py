@@ -81,7 +81,7 @@ def test_randomisation_reaches_the_plant(envs):
     r = env.config.randomise
     assert r.flow_gain_scale[0] <= p["flow_gain_scale"].min() <= p["flow_gain_scale"].max() <= r.flow_gain_scale[1]
     sc = env.scenario.sensors
-    assert env.sensors.section.pressure_noise_Pa == pytest.approx(sc.pressure_noise_Pa * p["sensor_noise_scale"])
+    assert env.sensors.pressure_noise_Pa == pytest.approx(sc.pressure_noise_Pa * p["sensor_noise_scale"])
     assert env.plant.arm.payload_kg == pytest.approx(p["payload_masses"][0])
     # options override a field for one episode
     env.reset(seed=3, options={"randomise": {"flow_gain_scale": [1.3, 1.3]}})
@@ -121,12 +121,11 @@ def test_observation_is_the_sensor_model_measurement(rng):
                        scenario_overrides=sensors).unwrapped
         obs, _ = env.reset(seed=2, options={"sensor_seed": 99})
         sc = load_scenario("paper-sim-sine", overrides={"duration": 0.05, **sensors})
-        model = SensorModel(sc.sensors, sc.dt_control, 99)
-        model.reset(env.x[0:3])
+        model = SensorModel.from_scenario(sc, seed=99)
         L = env.obs_layout
         a_prev = np.zeros(3)
         for k in range(30):
-            q_m, v_m, p_m = model.measure(env.x[0:3], env.x[3:6], env.x[6:12])
+            q_m, v_m, p_m = model.measure(env.t, env.x)
             assert np.array_equal(obs[L["q"]], q_m) and np.array_equal(obs[L["qd"]], v_m)
             assert np.array_equal(obs[L["p"]], p_m)
             assert np.array_equal(obs[L["q_d"]], env.reference[0][k])
