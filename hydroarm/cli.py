@@ -2,17 +2,20 @@
 
 Each subcommand lives in ``hydroarm/commands/<name>.py`` with ``add_parser(subparsers)`` and
 ``run(args) -> int``. A :class:`~hydroarm.errors.HydroarmError` becomes one line on stderr and
-exit code 2; programming errors keep their traceback.
+exit code 2; programming errors keep their traceback. Ctrl-C (SIGINT) and SIGTERM end a command
+with one line and exit code 130 / 143 (SIGTERM is raised as :class:`~hydroarm.errors.Interrupted`,
+so cleanup runs and a run keeps its partial result).
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import signal
 import sys
 
 from hydroarm import __version__
-from hydroarm.errors import HydroarmError
+from hydroarm.errors import HydroarmError, install_stop_handlers, interrupt_handled
 
 COMMANDS = ("check_urdf", "scenarios", "run", "compare", "report", "play", "rig")
 
@@ -38,19 +41,24 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    if not getattr(args, "func", None):
-        parser.print_help()
-        return 2
+    install_stop_handlers()  # SIGINT and SIGTERM stop a command (cleanup runs, partial results saved)
+    command = "hydroarm"
     try:
+        parser = build_parser()
+        args = parser.parse_args(argv)
+        command = f"hydroarm {args.command}" if getattr(args, "command", None) else command
+        if not getattr(args, "func", None):
+            parser.print_help()
+            return 2
         return int(args.func(args) or 0)
     except HydroarmError as exc:
-        print(f"hydroarm {args.command}: error: {exc}", file=sys.stderr)
+        print(f"{command}: error: {exc}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print(f"hydroarm {args.command}: interrupted", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM as Interrupted: exit 128 + the signal
+        interrupt_handled()
+        signum = getattr(exc, "signum", signal.SIGINT)
+        print(f"{command}: {'interrupted' if signum == signal.SIGINT else 'terminated'}", file=sys.stderr)
+        return 128 + int(signum)
 
 
 if __name__ == "__main__":

@@ -172,7 +172,10 @@ FIGURES = {
 }
 
 
-def write_figures(results: Mapping, out_dir: str | Path, formats=("png", "svg")) -> list[Path]:
+FORMATS = ("png", "svg")
+
+
+def write_figures(results: Mapping, out_dir: str | Path, formats=FORMATS) -> list[Path]:
     """Draw every figure and save it in ``out_dir`` as ``<name>.<fmt>``; returns the paths."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)

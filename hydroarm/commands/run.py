@@ -23,28 +23,28 @@ def add_parser(sub) -> None:
 
 
 def run(args) -> int:
-    from hydroarm.errors import SimulationDiverged
+    from hydroarm.errors import Interrupted, SimulationDiverged
     from hydroarm.sim import load_scenario, simulate
     from hydroarm.sim.metrics import window_label
+    from hydroarm.sim.result import clear_result
 
     ov = overrides_from(args)
     if args.controller:
         ov["controller.name"] = args.controller
     sc = load_scenario(args.scenario, overrides=ov)
     out = writable_dir(args.out or Path("out") / f"{sc.name}-{sc.controller.name}")
+    clear_result(out)  # an older result in the folder must not outlive a run stopped early
     try:
         res = simulate(sc, progress=not args.no_progress, viz=args.viz, realtime=args.realtime)
     except SimulationDiverged as exc:
-        res = getattr(exc, "result", None)
-        if res is not None:
-            res.save(out)
-        print(f"hydroarm run: error: {exc} (partial result saved to {out})", file=sys.stderr)
+        saved = _save_partial(getattr(exc, "result", None), out, args)
+        print(f"hydroarm run: error: {exc} ({saved})", file=sys.stderr)
         return 1
-    res.save(out)
-    if args.csv:
-        res.to_csv(out / "result.csv")
-    if args.mat:
-        res.to_mat(out / "result.mat")
+    except Interrupted as exc:
+        saved = _save_partial(exc.result, out, args)
+        print(f"hydroarm run: {exc} ({saved})", file=sys.stderr)
+        return 128 + int(exc.signum)
+    res.save(out, csv=args.csv, mat=args.mat)
     m = res.metrics()
     rm = ", ".join(f"{x:.3f}" for x in m["rmse_deg"])
     w = m["window"]
@@ -62,3 +62,19 @@ def run(args) -> int:
               f"{', '.join(f'{v:.2f}' for v in m['peak_speed_rad_s'])} [rad/s]")
     print(f"result written to {out}")
     return 0
+
+
+def _save_partial(res, out: Path, args) -> str:
+    """Save the samples of a stopped run (a second Ctrl-C or SIGTERM cannot break off the save);
+    returns what was done, for the error line."""
+    import signal
+
+    if res is None:
+        return "nothing saved"
+    old = {sig: signal.signal(sig, signal.SIG_IGN) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        res.save(out, csv=args.csv, mat=args.mat)
+    finally:
+        for sig, handler in old.items():
+            signal.signal(sig, handler)
+    return f"partial result of {len(res)} samples, status {res.status}, saved to {out}"

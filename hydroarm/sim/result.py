@@ -2,14 +2,29 @@
 
 ``Result.save(dir)`` writes ``result.npz`` (compressed arrays), ``scenario.toml`` (the exact
 scenario that produced it), ``metrics.json`` and ``meta.json`` (status, wall and CPU time
-[s], version, the plant's joint limits and FLS 2's universes the metrics use);
-``load_result(dir)`` reads them back. ``to_csv`` and ``to_mat`` (scipy.io) export the series for
-users who compare with Simulink.
+[s], version, the plant's joint limits and FLS 2's universes the metrics use), and with
+``csv=True`` / ``mat=True`` also ``result.csv`` / ``result.mat``; ``load_result(dir)`` reads them
+back. ``to_csv`` and ``to_mat`` (scipy.io) export the series for users who compare with Simulink.
+
+A save never leaves an older result looking current: the files are written into a hidden
+folder inside ``dir`` first, then every file of :data:`RESULT_FILES` already in ``dir`` is
+removed (``result.npz`` first, so a half-replaced folder is not a result) and the new files are
+moved in (``result.npz`` last). A folder interrupted in between holds no ``result.npz`` and
+``load_result`` refuses it.
+
+``load_result`` turns a damaged folder (missing, empty, truncated or CRC-corrupted
+``result.npz``, series of unequal lengths, a ``meta.json`` or ``scenario.toml`` that is missing
+or does not parse) into one :class:`~hydroarm.errors.ScenarioError` naming the file.
 """
 
 from __future__ import annotations
 
 import json
+import os
+import shutil
+import tempfile
+import zipfile
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -17,7 +32,14 @@ import numpy as np
 
 from hydroarm.errors import HydroarmError, ScenarioError
 
-__all__ = ["SERIES", "Result", "load_result"]
+__all__ = ["RESULT_FILES", "SERIES", "STATUSES", "Result", "clear_result", "load_result"]
+
+#: The files a result folder may hold; a save removes all of them before moving the new ones in.
+RESULT_FILES = ("result.npz", "scenario.toml", "metrics.json", "meta.json", "result.csv", "result.mat")
+
+#: What ``Result.status`` may read: a run that reached its end, left the physical envelope, was
+#: stopped by SIGINT / SIGTERM, or (rig logs) is still being written or lost its loop process.
+STATUSES = ("completed", "diverged", "interrupted", "running", "killed")
 
 #: name -> (columns, unit, description); columns 0 means a 1-D series
 SERIES = {
@@ -52,7 +74,7 @@ class Result:
 
     series: dict[str, np.ndarray]
     scenario_toml: str
-    status: str = "completed"  # "completed" or "diverged"
+    status: str = "completed"  # one of STATUSES
     message: str = ""
     meta: dict = field(default_factory=dict)
 
@@ -87,16 +109,30 @@ class Result:
 
         return compute_metrics(self, window=window)
 
-    def save(self, directory: str | Path) -> Path:
-        """Write the result folder; returns its path."""
+    def save(self, directory: str | Path, csv: bool = False, mat: bool = False) -> Path:
+        """Write the result folder (and ``result.csv`` / ``result.mat`` if asked); returns its path.
+
+        Files of an older result in the folder are replaced or removed (see the module doc)."""
         d = Path(directory)
         try:
             d.mkdir(parents=True, exist_ok=True)
-            np.savez_compressed(d / "result.npz", **self.series)
-            (d / "scenario.toml").write_text(self.scenario_toml)
-            (d / "metrics.json").write_text(json.dumps(self.metrics(), indent=2))
-            meta = dict(self.meta, status=self.status, message=self.message)
-            (d / "meta.json").write_text(json.dumps(meta, indent=2))
+            tmp = Path(tempfile.mkdtemp(prefix=".saving-", dir=d))
+            try:
+                np.savez_compressed(tmp / "result.npz", **self.series)
+                (tmp / "scenario.toml").write_text(self.scenario_toml)
+                (tmp / "metrics.json").write_text(json.dumps(self.metrics(), indent=2))
+                meta = dict(self.meta, status=self.status, message=self.message)
+                (tmp / "meta.json").write_text(json.dumps(meta, indent=2))
+                if csv:
+                    self.to_csv(tmp / "result.csv")
+                if mat:
+                    self.to_mat(tmp / "result.mat")
+                clear_result(d)  # result.npz first: from here on the folder is no result
+                for name in sorted(RESULT_FILES, key=lambda n: n == "result.npz"):  # result.npz last
+                    if (tmp / name).exists():
+                        os.replace(tmp / name, d / name)
+            finally:
+                shutil.rmtree(tmp, ignore_errors=True)
         except OSError as exc:
             raise HydroarmError(f"cannot write results to {str(d)!r}: {exc.strerror or exc}") from None
         return d
@@ -126,16 +162,78 @@ class Result:
         return path
 
 
+def clear_result(directory: str | Path) -> None:
+    """Remove the files of :data:`RESULT_FILES` from ``directory`` (``result.npz`` first), so
+    a run that starts there leaves no older result behind, even if it is stopped before its
+    first save."""
+    d = Path(directory)
+    try:
+        for name in RESULT_FILES:
+            (d / name).unlink(missing_ok=True)
+    except OSError as exc:
+        raise HydroarmError(f"cannot remove the earlier result in {str(d)!r}: {exc.strerror or exc}") from None
+
+
 def load_result(directory: str | Path) -> Result:
-    """Read a folder written by :meth:`Result.save`."""
+    """Read a folder written by :meth:`Result.save` (ScenarioError, naming the file, when it is
+    not one or is damaged)."""
     d = Path(directory)
     npz = d / "result.npz"
+    if not d.is_dir():
+        raise ScenarioError(f"result folder {str(d)!r} does not exist")
     if not npz.is_file():
         raise ScenarioError(f"{str(d)!r} is not a hydroarm result folder (no result.npz)")
-    with np.load(npz) as f:
-        series = {k: f[k] for k in f.files}
-    meta_path = d / "meta.json"
-    meta = json.loads(meta_path.read_text()) if meta_path.is_file() else {}
+    try:
+        with np.load(npz, allow_pickle=False) as f:
+            series = {k: np.asarray(f[k]) for k in f.files}
+    except (OSError, EOFError, ValueError, KeyError, zipfile.BadZipFile, zlib.error) as exc:
+        raise ScenarioError(f"{str(npz)!r} is damaged or truncated ({_why(exc)}); run the scenario again") from None
+    missing = [k for k in ("t", "q", "q_d") if k not in series]
+    if missing:
+        raise ScenarioError(f"{str(npz)!r} holds no series {', '.join(missing)} (not a hydroarm result, or damaged)")
+    n = len(series["t"]) if series["t"].ndim == 1 else -1
+    bad = [k for k, v in series.items() if v.ndim == 0 or len(v) != n]
+    if n < 0 or bad:
+        raise ScenarioError(f"{str(npz)!r} is damaged: series {', '.join(bad) or 't'} do not have one row "
+                            f"per time sample ({max(n, 0)})")
+    meta = _read_json(d / "meta.json", required=False)
     status = meta.pop("status", "completed")
     message = meta.pop("message", "")
-    return Result(series, (d / "scenario.toml").read_text(), status, message, meta)
+    if status not in STATUSES:
+        raise ScenarioError(f"{str(d / 'meta.json')!r}: status {status!r} is not one of {', '.join(STATUSES)}")
+    toml_path = d / "scenario.toml"
+    if not toml_path.is_file():
+        raise ScenarioError(f"{str(d)!r} has no scenario.toml (the scenario of the run); the folder is incomplete")
+    try:
+        scenario_toml = toml_path.read_text(encoding="utf-8")
+        _toml_loads(scenario_toml)
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        raise ScenarioError(f"{str(toml_path)!r} does not parse ({_why(exc)})") from None
+    return Result(series, scenario_toml, str(status), str(message), meta)
+
+
+def _toml_loads(text: str) -> dict:
+    try:
+        import tomllib
+    except ModuleNotFoundError:
+        import tomli as tomllib
+    return tomllib.loads(text)
+
+
+def _why(exc: BaseException) -> str:
+    text = str(exc).strip().splitlines()
+    return f"{type(exc).__name__}: {text[0]}" if text else type(exc).__name__
+
+
+def _read_json(path: Path, required: bool) -> dict:
+    if not path.is_file():
+        if required:
+            raise ScenarioError(f"{str(path)!r} is missing")
+        return {}
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        raise ScenarioError(f"{str(path)!r} is damaged ({_why(exc)})") from None
+    if not isinstance(data, dict):
+        raise ScenarioError(f"{str(path)!r} is damaged (expected a JSON object, got {type(data).__name__})")
+    return data

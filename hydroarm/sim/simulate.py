@@ -8,11 +8,23 @@ the reference, then runs. At each control sample t_k = k·dt_control: the payloa
 boundaries), the sensors measure, the controller computes u, the sample is logged, and the plant
 advances dt_control / dt_plant RK4 steps with u held. A NaN, an infinite value or a state past
 its physical bound stops the run with :class:`~hydroarm.errors.SimulationDiverged`; the result
-up to then is kept (``result.status == "diverged"``) and attached to the exception.
+up to then is kept (``result.status == "diverged"``) and attached to the exception. Ctrl-C
+(KeyboardInterrupt) or SIGTERM (when the caller turned it into
+:class:`~hydroarm.errors.Interrupted`, as the CLI does) during the loop does the same: the samples
+before the stop are kept (``result.status == "interrupted"``) and attached to the
+:class:`~hydroarm.errors.Interrupted` raised.
+
+Before anything is allocated, the run's memory is estimated (:func:`log_bytes`: the log holds
+every series of :data:`~hydroarm.sim.result.SERIES` for every control sample, about 0.7 kB per
+sample) and a run that would not fit in the memory available is refused with a
+:class:`~hydroarm.errors.ScenarioError` giving the size. Progress goes to stderr: a tqdm bar on a
+terminal; elsewhere (a log file, a notebook) a start line with the simulated duration and a line
+every :data:`PROGRESS_INTERVAL` seconds of wall time.
 """
 
 from __future__ import annotations
 
+import os
 import sys
 import time
 from pathlib import Path
@@ -20,7 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from hydroarm import __version__
-from hydroarm.errors import ScenarioError, SimulationDiverged
+from hydroarm.errors import Interrupted, ScenarioError, SimulationDiverged, interrupt_handled
 from hydroarm.sim import _rigid
 from hydroarm.sim._rk4 import sample_terms, state_within
 from hydroarm.sim.metrics import run_facts
@@ -29,11 +41,59 @@ from hydroarm.sim.reference import callable_name, check_within_limits, evaluate_
 from hydroarm.sim.result import SERIES, Result
 from hydroarm.sim.sensors import SensorModel
 
-__all__ = ["build_controller", "build_plant", "resolve_urdf", "simulate"]
+__all__ = ["build_controller", "build_plant", "log_bytes", "resolve_urdf", "simulate"]
 
 #: Physical bounds that stop a run (docs/parameters.md): |q̇| [rad/s] and pressure [Pa].
 VELOCITY_BOUND = 20.0
 PRESSURE_BOUND = 1.0e8
+
+#: [s] of wall time between progress lines when stderr is not a terminal.
+PROGRESS_INTERVAL = 10.0
+
+#: float64 values held per control sample, beyond the log's series: the reference samples (t,
+#: q_d, q̇_d, q̈_d), the end-effector positions computed after the run (ee, ee_d) and the
+#: metrics' temporaries (e, |e| and a few 3-column reductions).
+_EXTRA_FLOATS = 10 + 6 + 12
+
+
+def log_bytes(n_samples: int) -> int:
+    """Bytes a run of ``n_samples`` control samples holds in memory at its peak (log + extras)."""
+    per = sum(max(c, 1) for c, _, _ in SERIES.values()) + _EXTRA_FLOATS
+    return int(n_samples) * per * 8
+
+
+def _available_memory() -> int | None:
+    """Bytes of memory available to a new allocation (Linux MemAvailable), None if unknown."""
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
+def _size(n: float) -> str:
+    for unit in ("B", "kB", "MB", "GB", "TB", "PB"):
+        if n < 1000 or unit == "PB":
+            return f"{n:.3g} {unit}"
+        n /= 1000.0
+    return f"{n:.3g} PB"
+
+
+def _check_memory(sc) -> None:
+    """ScenarioError when the run's log cannot fit in the memory available (80 % of it)."""
+    need = log_bytes(sc.n_control)
+    avail = _available_memory()
+    if avail is not None and need > 0.8 * avail:
+        raise ScenarioError(
+            f"duration = {sc.duration:g} [s] at dt_control = {sc.dt_control:g} [s] ({sc.n_control:.4g} samples) "
+            f"needs about {_size(need)} of memory for the log ({_size(log_bytes(1))} per sample), more than the "
+            f"{_size(avail)} available: shorten the run or split it into several")
 
 
 def resolve_urdf(name: str) -> Path:
@@ -100,9 +160,36 @@ def build_controller(scenario, name: str | None = None):
     )
 
 
-def _progress(total: int, enabled: bool, desc: str):
-    if not enabled or not sys.stderr.isatty():
+class _LineProgress:
+    """Progress for a stderr that is not a terminal: a start line, then one line every
+    ``interval`` seconds of wall time (the clock is read once per 1000 samples)."""
+
+    def __init__(self, total: int, desc: str, dt: float, interval: float = PROGRESS_INTERVAL) -> None:
+        self.total, self.desc, self.dt, self.interval = total, desc, dt, interval
+        self.n = 0
+        self.t0 = self.last = time.perf_counter()
+        print(f"{desc}: simulating {total * dt:g} [s] ({total} control samples) ...", file=sys.stderr, flush=True)
+
+    def update(self, k: int = 1) -> None:
+        self.n += k
+        if self.n % 1000 == 0:
+            now = time.perf_counter()
+            if now - self.last >= self.interval:
+                self.last = now
+                rate = self.n * self.dt / (now - self.t0)
+                left = (self.total - self.n) * self.dt / rate if rate > 0 else float("nan")
+                print(f"{self.desc}: {self.n * self.dt:g} of {self.total * self.dt:g} [s] simulated "
+                      f"({100 * self.n / self.total:.0f} %), about {left:.0f} [s] left", file=sys.stderr, flush=True)
+
+    def close(self) -> None:
+        pass
+
+
+def _progress(total: int, enabled: bool, desc: str, dt: float = 1.0):
+    if not enabled:
         return None
+    if not sys.stderr.isatty():
+        return _LineProgress(total, desc, dt)
     from tqdm import tqdm
 
     return tqdm(total=total, desc=desc, unit="sample", unit_scale=True, leave=False, mininterval=0.25)
@@ -126,6 +213,7 @@ def simulate(scenario, progress: bool = True, viz=False, controller=None, contro
     plant = build_plant(sc)
     ctrl = controller if controller is not None else build_controller(sc, controller_name)
     sensors = SensorModel(sc.sensors, sc.dt_control, sc.seed)
+    _check_memory(sc)
     N = sc.n_control
     t = np.arange(N) * sc.dt_control
     q_d, qd_d, qdd_d = _reference_samples(sc, t, plant.arm, reference)
@@ -146,11 +234,13 @@ def simulate(scenario, progress: bool = True, viz=False, controller=None, contro
     ctrl.reset()
     sensors.reset(x[0:3])
     view = _start_view(viz, arm, realtime)
-    bar = _progress(N, progress and sc.duration * 0.2 > 1.0, f"{sc.name} [{getattr(ctrl, 'name', 'controller')}]")
+    bar = _progress(N, progress and sc.duration * 0.2 > 1.0, f"{sc.name} [{getattr(ctrl, 'name', 'controller')}]",
+                    sc.dt_control)
     status, message, k_end = "completed", "", N
     wall0, cpu0 = time.perf_counter(), time.process_time()
     qd_measured = sensors.measures_velocity
     dt, sub = sc.dt_plant, sc.substeps
+    k = 0
     try:
         for k in range(N):
             tk = t[k]
@@ -173,6 +263,11 @@ def simulate(scenario, progress: bool = True, viz=False, controller=None, contro
                 bar.update(1)
     except SimulationDiverged as exc:
         status, message, k_end = "diverged", str(exc), k + 1
+    except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM raised as Interrupted: keep samples [0, k)
+        interrupt_handled()
+        signum = getattr(exc, "signum", 2)
+        status, k_end = "interrupted", k
+        message = f"{str(exc) or 'interrupted (SIGINT)'} at t = {k * sc.dt_control:.4f} [s]"
     finally:
         if bar is not None:
             bar.close()
@@ -184,6 +279,10 @@ def simulate(scenario, progress: bool = True, viz=False, controller=None, contro
     meta = {"controller": getattr(ctrl, "name", type(ctrl).__name__), "wall_time_s": wall, "cpu_time_s": cpu,
             "hydroarm_version": __version__, "scenario": sc.name, **run_facts(arm, ctrl)}
     result = Result(series, sc.to_toml(), status, message, meta)
+    if status == "interrupted":
+        err = Interrupted(message, signum)
+        err.result = result
+        raise err
     if status != "completed":
         err = SimulationDiverged(message)
         err.result = result
