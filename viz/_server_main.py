@@ -5,7 +5,10 @@ four changes: the web port is searched upward from ``--port``; sockets bind to 1
 a ``BATCH`` request carries several meshcat commands (one round trip per frame); and after a
 ``LIVE`` request the server draws an arm itself from small state messages pushed by
 :class:`~hydroarm.viz.LiveView`, so the simulation process only sends 80 bytes per frame.
-It prints ``zmq_url=...`` and ``web_url=...`` on stdout, like meshcat's server.
+It prints ``zmq_url=...`` and ``web_url=...`` on stdout, like meshcat's server. With
+``--parent-pid P`` it stops by itself once its parent process P is gone (polled every
+:data:`_PARENT_POLL` seconds), so a parent killed without cleanup (SIGKILL, a crash) leaves no
+server holding the port.
 """
 
 from __future__ import annotations
@@ -14,6 +17,7 @@ import argparse
 import contextlib
 import io
 import json
+import os
 import sys
 import time
 import traceback
@@ -22,6 +26,7 @@ from hydroarm.viz.server import BATCH, FLUSH, LIVE, command_frames
 
 _PORT_ATTEMPTS = 100
 _FLUSH_POLL = 0.005  # [s] between checks while a flush waits for its state to arrive
+_PARENT_POLL = 0.5  # [s] between checks that the parent process still runs
 
 
 class _Mute:
@@ -134,6 +139,7 @@ def _make_bridge(port: int):
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description="hydroarm's MeshCat server (meshcat's bridge on 127.0.0.1)")
     ap.add_argument("--port", type=int, default=7000, help="first web port to try [default 7000]")
+    ap.add_argument("--parent-pid", type=int, default=None, help="stop once this process is no longer the parent")
     args = ap.parse_args(argv)
     try:
         bridge = _make_bridge(args.port)
@@ -142,6 +148,14 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     print(f"zmq_url={bridge.zmq_url}", flush=True)
     print(f"web_url={bridge.web_url}", flush=True)
+    if args.parent_pid is not None:
+        import tornado.ioloop
+
+        def watch_parent() -> None:  # an orphan is re-parented: getppid() changes
+            if os.getppid() != args.parent_pid:
+                bridge.ioloop.stop()
+
+        tornado.ioloop.PeriodicCallback(watch_parent, _PARENT_POLL * 1000).start()
     try:
         bridge.run()
     except KeyboardInterrupt:

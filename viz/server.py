@@ -20,6 +20,7 @@ import atexit
 import base64
 import contextlib
 import logging
+import os
 import re
 import struct
 import subprocess
@@ -191,7 +192,8 @@ class MeshcatServer:
     # ---- lifecycle --------------------------------------------------------------------------
     def _start(self, port: int) -> tuple[str, str]:
         self._stderr = tempfile.TemporaryFile()
-        args = [sys.executable, "-u", "-m", "hydroarm.viz._server_main", "--port", str(port)]
+        args = [sys.executable, "-u", "-m", "hydroarm.viz._server_main", "--port", str(port),
+                "--parent-pid", str(os.getpid())]  # the server stops by itself once this process is gone
         try:
             self._proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=self._stderr,
                                           stdin=subprocess.DEVNULL, start_new_session=True)

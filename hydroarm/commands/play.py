@@ -26,6 +26,8 @@ def run(args) -> int:
     if not args.speed > 0:
         raise ScenarioError(f"--speed must be > 0, got {args.speed!r}")
     res = load_result(args.result)
+    if len(res) == 0:
+        raise ScenarioError(f"{args.result!r} holds no samples (status {res.status}): nothing to play")
     sc = res.scenario
     arm = load_arm(resolve_urdf(sc.arm.urdf))
     data = (res.t, res.q, res.q_d, res.payload_kg)

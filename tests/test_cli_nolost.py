@@ -1,0 +1,286 @@
+"""Nothing lost, nothing misleading: damaged and stale result folders, mixed scenarios, and runs
+stopped by SIGINT / SIGTERM (partial results kept, status "interrupted", prompt exits)."""
+
+from __future__ import annotations
+
+import json
+import os
+import random
+import signal
+import subprocess
+import sys
+import threading
+import time
+import zipfile
+
+import numpy as np
+import pytest
+
+from hydroarm.sim import load_result, load_scenario, simulate
+from tests.sim.helpers import JointPD
+
+HYDROARM = [sys.executable, "-m", "hydroarm.cli"]
+
+
+def cli(*args, timeout=300):
+    return subprocess.run([*HYDROARM, *args], capture_output=True, text=True, timeout=timeout)
+
+
+def one_line_error(proc, code=2):
+    """The exit code, one line on stderr, no traceback; returns the line."""
+    assert proc.returncode == code, (proc.returncode, proc.stderr)
+    assert "Traceback" not in proc.stderr, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1, proc.stderr
+    return lines[0]
+
+
+def save_run(path, scenario="paper-sim-sine", duration=0.3, **overrides):
+    sc = load_scenario(scenario, overrides={"duration": duration, **overrides})
+    return simulate(sc, progress=False, controller=JointPD(sc.dt_control)).save(path)
+
+
+@pytest.fixture(scope="module")
+def good(tmp_path_factory):
+    return save_run(tmp_path_factory.mktemp("good") / "run")
+
+
+# ---- damaged folders ------------------------------------------------------------------------
+
+def _copy(good, dst):
+    dst.mkdir()
+    for p in good.iterdir():
+        (dst / p.name).write_bytes(p.read_bytes())
+    return dst
+
+
+def _truncate(d):
+    data = (d / "result.npz").read_bytes()
+    (d / "result.npz").write_bytes(data[: len(data) // 2])
+
+
+def _empty(d):
+    (d / "result.npz").write_bytes(b"")
+
+
+def _crc(d):
+    """Flip bytes inside the compressed data of one member (the zip directory stays intact)."""
+    path = d / "result.npz"
+    with zipfile.ZipFile(path) as z:
+        info = z.getinfo("q.npy")
+    data = bytearray(path.read_bytes())
+    start = info.header_offset + 30 + len(info.filename) + len(info.extra)
+    for k in range(start + 20, start + min(info.compress_size, 400), 7):
+        data[k] ^= 0x5A
+    path.write_bytes(bytes(data))
+
+
+def _bad_meta(d):
+    (d / "meta.json").write_text('{"status": "completed", ')
+
+
+def _no_scenario(d):
+    (d / "scenario.toml").unlink()
+
+
+def _bad_scenario(d):
+    (d / "scenario.toml").write_bytes(b"name = \xff\xfe [[[")
+
+
+def _unequal(d):
+    with np.load(d / "result.npz") as f:
+        series = {k: f[k] for k in f.files}
+    series["q"] = series["q"][:-5]
+    np.savez_compressed(d / "result.npz", **series)
+
+
+DAMAGE = {"truncated": (_truncate, "damaged or truncated"), "empty": (_empty, "damaged or truncated"),
+          "crc": (_crc, "damaged or truncated"), "bad-meta": (_bad_meta, r"meta\.json.*damaged"),
+          "no-scenario": (_no_scenario, "no scenario.toml"), "bad-scenario": (_bad_scenario, "does not parse"),
+          "unequal-series": (_unequal, "one row per time sample")}
+
+
+@pytest.mark.parametrize("case", sorted(DAMAGE))
+def test_damaged_result_is_one_line_for_report_and_play(good, tmp_path, case):
+    import re
+
+    damage, message = DAMAGE[case]
+    d = _copy(good, tmp_path / case)
+    damage(d)
+    for args in (["report", str(d), "--out", str(tmp_path / "fig")], ["play", str(d), "--html", str(tmp_path / "x.html")]):
+        line = one_line_error(cli(*args))
+        assert re.search(message, line), line
+
+
+def test_damage_is_really_damage(good, tmp_path):
+    """The corruptions above break the file numpy reads (the CRC case fails on reading, not on
+    opening), so the checks in load_result are what turns them into one line."""
+    d = _copy(good, tmp_path / "crc")
+    _crc(d)
+    with pytest.raises(Exception) as info:  # noqa: PT011 - numpy/zipfile/zlib raise various types
+        with np.load(d / "result.npz") as f:
+            f["q"]
+    assert not isinstance(info.value, AssertionError)
+
+
+# ---- stale files and folders ----------------------------------------------------------------
+
+def test_run_again_removes_the_older_csv_and_mat(tmp_path):
+    out = tmp_path / "out"
+    first = cli("run", "paper-sim-sine", "--set", "duration=0.1", "--out", str(out), "--csv", "--mat")
+    assert first.returncode == 0, first.stderr
+    assert (out / "result.csv").is_file() and (out / "result.mat").is_file()
+    again = cli("run", "paper-sim-sine", "--set", "duration=0.2", "--out", str(out))
+    assert again.returncode == 0, again.stderr
+    assert sorted(p.name for p in out.iterdir()) == ["meta.json", "metrics.json", "result.npz", "scenario.toml"]
+    assert len(load_result(out)) == 200
+
+
+def test_save_replaces_every_file_of_an_older_result(good, tmp_path):
+    d = _copy(good, tmp_path / "d")
+    (d / "result.csv").write_text("old")
+    res = load_result(good)
+    res.save(d, mat=True)
+    assert not (d / "result.csv").exists() and (d / "result.mat").is_file()
+    assert not [p for p in d.iterdir() if p.name.startswith(".")]  # no temporary folder left
+
+
+def _fake_compare(tmp_path, names):
+    parent = tmp_path / "cmp"
+    for n in names:
+        save_run(parent / n)
+        meta = json.loads((parent / n / "meta.json").read_text())
+        (parent / n / "meta.json").write_text(json.dumps(dict(meta, controller=n)))
+    (parent / "metrics.json").write_text(json.dumps({n: {} for n in names}))
+    (parent / "figures").mkdir()
+    (parent / "figures" / "joint_tracking.png").write_bytes(b"the comparison's figure")
+    return parent
+
+
+def test_report_of_some_compare_results_keeps_the_compare_figures(tmp_path):
+    parent = _fake_compare(tmp_path, ["pid", "bsmc", "afbsmc"])
+    proc = cli("report", str(parent / "pid"), str(parent / "bsmc"))
+    assert proc.returncode == 0, proc.stderr
+    assert (parent / "figures" / "joint_tracking.png").read_bytes() == b"the comparison's figure"
+    own = parent / "report-pid+bsmc"
+    assert (own / "joint_tracking.png").is_file() and str(own) in proc.stdout
+    assert sorted(json.loads((own / "metrics.json").read_text())) == ["bsmc", "pid"]
+    # all of them: the comparison's own figures are redrawn
+    proc = cli("report", *(str(parent / n) for n in ("pid", "bsmc", "afbsmc")))
+    assert proc.returncode == 0, proc.stderr
+    assert (parent / "figures" / "joint_tracking.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_report_refuses_results_of_different_scenarios(tmp_path):
+    a = save_run(tmp_path / "a", "paper-sim-sine")
+    b = save_run(tmp_path / "b", "paper-sim-sawtooth")
+    line = one_line_error(cli("report", str(a), str(b), "--out", str(tmp_path / "fig")))
+    assert "different scenarios" in line and "reference" in line
+    c = save_run(tmp_path / "c", "paper-sim-sine", seed=99)  # same scenario, other noise: accepted
+    assert cli("report", str(a), str(c), "--out", str(tmp_path / "fig")).returncode == 0
+
+
+# ---- interrupts -----------------------------------------------------------------------------
+
+def _start(args, **kw):
+    return subprocess.Popen([*HYDROARM, *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kw)
+
+
+def _wait_for_line(stream, needle, timeout):
+    """Read lines from a pipe (in a thread) until one contains needle; returns the lines read."""
+    lines, found = [], threading.Event()
+
+    def read():
+        for line in stream:
+            lines.append(line)
+            if needle in line:
+                found.set()
+                break
+
+    threading.Thread(target=read, daemon=True).start()
+    assert found.wait(timeout), f"no {needle!r} within {timeout} s: {lines}"
+    return lines
+
+
+@pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_signal_mid_run_keeps_a_partial_result(good, tmp_path, sig, code):
+    out = _copy(good, tmp_path / "out")  # an older, completed result sits in the folder
+    proc = _start(["run", "paper-sim-sine", "--set", "duration=60", "--out", str(out), "--csv"])
+    head = _wait_for_line(proc.stderr, "simulating 60 [s]", timeout=120)
+    time.sleep(1.5)
+    proc.send_signal(sig)
+    t0 = time.monotonic()
+    _, err = proc.communicate(timeout=60)
+    assert time.monotonic() - t0 < 20.0
+    lines = [ln for ln in (head + err.splitlines(keepends=True)) if ln.strip()]
+    assert proc.returncode == code, (proc.returncode, lines)
+    assert "Traceback" not in "".join(lines)
+    assert len(lines) == 2, lines  # the start line and the one interrupt line
+    assert "interrupted" in lines[1] or "terminated" in lines[1]
+    res = load_result(out)
+    assert res.status == "interrupted" and 0 < len(res) < 60000
+    assert np.all(np.diff(res.t) > 0) and np.isfinite(res.q).all()
+    assert json.loads((out / "metrics.json").read_text())["status"] == "interrupted"
+    assert (out / "result.csv").is_file()  # the files asked for are written for the partial run too
+    rep = cli("report", str(out), "--out", str(tmp_path / "fig"))
+    assert rep.returncode == 0, rep.stderr
+    assert "interrupted" in rep.stdout and (tmp_path / "fig" / "joint_tracking.png").is_file()
+    html = cli("play", str(out), "--html", str(tmp_path / "p.html"), "--fps", "10")
+    assert html.returncode == 0, html.stderr
+    assert (tmp_path / "p.html").stat().st_size > 10_000
+
+
+def test_sigint_in_the_first_second_always_stops_the_run(good, tmp_path):
+    """While the compiled kernels load (the first second), Ctrl-C used to be dropped inside
+    numba's ctypes callbacks; every try must end with exit 130, and never leave the older
+    result of the folder looking current."""
+    rng = random.Random(4)
+    codes, t_start = [], time.monotonic()
+    for i in range(20):
+        out = _copy(good, tmp_path / f"out{i}")
+        proc = _start(["run", "paper-sim-sine", "--set", "duration=30", "--out", str(out), "--no-progress"])
+        time.sleep(rng.uniform(0.1, 1.0))
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=30)
+        codes.append(proc.returncode)
+        assert proc.returncode == 130, (i, proc.returncode, err)
+        assert "Traceback" not in err and len(err.strip().splitlines()) == 1, err
+        if (out / "result.npz").exists():
+            assert load_result(out).status == "interrupted"
+    assert time.monotonic() - t_start < 60.0
+
+
+def test_compare_stops_promptly_and_runs_no_more_controllers(tmp_path):
+    out = tmp_path / "cmp"
+    proc = _start(["compare", "paper-sim-sine", "--set", "duration=30", "--out", str(out), "--jobs", "2"],
+                  start_new_session=True)
+    _wait_for_line(proc.stdout, "running", timeout=60)
+    time.sleep(4.0)
+    os.killpg(proc.pid, signal.SIGINT)  # as Ctrl-C in a terminal: the whole process group
+    t0 = time.monotonic()
+    _, err = proc.communicate(timeout=60)
+    assert time.monotonic() - t0 < 15.0, err
+    line = one_line_error(subprocess.CompletedProcess([], proc.returncode, "", err), code=130)
+    assert "no further controller runs" in line
+    assert not (out / "fbsmc" / "result.npz").exists() and not (out / "afbsmc" / "result.npz").exists()
+    for n in ("pid", "bsmc"):
+        if (out / n / "result.npz").exists():
+            assert load_result(out / n).status == "interrupted"
+    assert not (out / "metrics.json").exists()
+
+
+def test_sigterm_to_compare_stops_its_workers(tmp_path):
+    import psutil
+
+    out = tmp_path / "cmp"
+    proc = _start(["compare", "paper-sim-sine", "--set", "duration=30", "--out", str(out), "--jobs", "2",
+                   "--controllers", "pid,bsmc,afbsmc"])
+    _wait_for_line(proc.stdout, "running", timeout=60)
+    time.sleep(4.0)
+    workers = psutil.Process(proc.pid).children(recursive=True)
+    proc.send_signal(signal.SIGTERM)  # the parent only, as `kill` does
+    _, err = proc.communicate(timeout=60)
+    one_line_error(subprocess.CompletedProcess([], proc.returncode, "", err), code=143)
+    gone, alive = psutil.wait_procs(workers, timeout=5.0)
+    assert not alive
+    assert not (out / "afbsmc" / "result.npz").exists()
