@@ -9,13 +9,20 @@ so cleanup runs and a run keeps its partial result).
 
 from __future__ import annotations
 
-import argparse
-import importlib
 import signal
 import sys
 
-from hydroarm import __version__
 from hydroarm.errors import HydroarmError, install_stop_handlers, interrupt_handled
+
+install_stop_handlers()  # before anything slow: Ctrl-C at any moment ends with exit 130
+try:
+    import argparse
+    import importlib
+
+    from hydroarm import __version__
+except KeyboardInterrupt as _exc:
+    print("hydroarm: interrupted", file=sys.stderr)
+    sys.exit(128 + getattr(_exc, "signum", signal.SIGINT))
 
 COMMANDS = ("check_urdf", "scenarios", "run", "compare", "report", "play", "rig")
 
@@ -42,6 +49,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     install_stop_handlers()  # SIGINT and SIGTERM stop a command (cleanup runs, partial results saved)
+    interrupt_handled()  # (a signal that stopped an earlier main() in this process is not pending)
     command = "hydroarm"
     try:
         parser = build_parser()

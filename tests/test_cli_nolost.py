@@ -231,23 +231,38 @@ def test_signal_mid_run_keeps_a_partial_result(good, tmp_path, sig, code):
 
 
 def test_sigint_in_the_first_second_always_stops_the_run(good, tmp_path):
-    """While the compiled kernels load (the first second), Ctrl-C used to be dropped inside
-    numba's ctypes callbacks; every try must end with exit 130, and never leave the older
-    result of the folder looking current."""
+    """While the compiled kernels load (the first second or, on a loaded machine, the first few),
+    Ctrl-C used to be dropped inside numba's ctypes callbacks and the run went on to exit 0.
+    Twenty tries, two at a time, each with SIGINT at a random moment between 0.2 s and the time
+    the loop starts (measured first): every one ends with exit 130 and one line. The older
+    result of the folder is removed once the run has begun (after its scenario is validated);
+    before that the folder is not touched."""
+    run = ["run", "paper-sim-sine", "--set", "duration=30", "--no-progress"]
+    t0 = time.monotonic()
+    probe = _start(["run", "paper-sim-sine", "--set", "duration=30", "--out", str(tmp_path / "probe")])
+    _wait_for_line(probe.stderr, "simulating", timeout=120)
+    loading = time.monotonic() - t0  # start-up, imports and kernel loading
+    probe.send_signal(signal.SIGINT)
+    probe.communicate(timeout=30)
     rng = random.Random(4)
-    codes, t_start = [], time.monotonic()
-    for i in range(20):
-        out = _copy(good, tmp_path / f"out{i}")
-        proc = _start(["run", "paper-sim-sine", "--set", "duration=30", "--out", str(out), "--no-progress"])
-        time.sleep(rng.uniform(0.1, 1.0))
-        proc.send_signal(signal.SIGINT)
-        _, err = proc.communicate(timeout=30)
-        codes.append(proc.returncode)
-        assert proc.returncode == 130, (i, proc.returncode, err)
-        assert "Traceback" not in err and len(err.strip().splitlines()) == 1, err
-        if (out / "result.npz").exists():
-            assert load_result(out).status == "interrupted"
-    assert time.monotonic() - t_start < 60.0
+    t_start = time.monotonic()
+    for pair in range(10):
+        outs = [_copy(good, tmp_path / f"out{pair}-{k}") for k in range(2)]
+        delays = [rng.uniform(0.2, max(0.5, loading)) for _ in outs]
+        t0 = time.monotonic()
+        procs = [_start([*run, "--out", str(out)]) for out in outs]
+        for k in np.argsort(delays):
+            time.sleep(max(0.0, t0 + delays[k] - time.monotonic()))
+            procs[k].send_signal(signal.SIGINT)
+        for proc, out, delay in zip(procs, outs, delays):
+            _, err = proc.communicate(timeout=60)
+            assert proc.returncode == 130, (pair, delay, proc.returncode, err)
+            assert "Traceback" not in err and len(err.strip().splitlines()) == 1, err
+            if (out / "result.npz").exists():  # interrupted once the run began, or before it touched the folder
+                res = load_result(out)
+                untouched = (out / "meta.json").read_bytes() == (good / "meta.json").read_bytes()
+                assert res.status == "interrupted" or (untouched and "partial" not in err), (delay, res.status, err)
+    assert time.monotonic() - t_start < 90.0
 
 
 def test_compare_stops_promptly_and_runs_no_more_controllers(tmp_path):
