@@ -13,7 +13,8 @@ _jit_cache.configure()  # before any kernel module is imported (see hydroarm/_ji
 __all__ = ["Arm", "__version__", "load_arm", "load_result", "load_scenario", "simulate"]
 __version__ = "0.1.0"
 
-_LAZY = {"Arm": "hydroarm.arm", "load_arm": "hydroarm.arm", "load_scenario": "hydroarm.sim", "simulate": "hydroarm.sim", "load_result": "hydroarm.sim"}
+_LAZY = {"Arm": "hydroarm.arm", "load_arm": "hydroarm.arm", "load_scenario": "hydroarm.sim",
+         "simulate": "hydroarm.sim", "load_result": "hydroarm.sim"}
 
 
 def __getattr__(name: str):

@@ -107,7 +107,8 @@ def test_damaged_result_is_one_line_for_report_and_play(good, tmp_path, case):
     damage, message = DAMAGE[case]
     d = _copy(good, tmp_path / case)
     damage(d)
-    for args in (["report", str(d), "--out", str(tmp_path / "fig")], ["play", str(d), "--html", str(tmp_path / "x.html")]):
+    for args in (["report", str(d), "--out", str(tmp_path / "fig")],
+                 ["play", str(d), "--html", str(tmp_path / "x.html")]):
         line = one_line_error(cli(*args))
         assert re.search(message, line), line
 
@@ -254,7 +255,7 @@ def test_sigint_in_the_first_second_always_stops_the_run(good, tmp_path):
         for k in np.argsort(delays):
             time.sleep(max(0.0, t0 + delays[k] - time.monotonic()))
             procs[k].send_signal(signal.SIGINT)
-        for proc, out, delay in zip(procs, outs, delays):
+        for proc, out, delay in zip(procs, outs, delays, strict=True):
             _, err = proc.communicate(timeout=60)
             assert proc.returncode == 130, (pair, delay, proc.returncode, err)
             assert "Traceback" not in err and len(err.strip().splitlines()) == 1, err

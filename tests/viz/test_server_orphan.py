@@ -1,0 +1,52 @@
+"""The MeshCat server process does not outlive ``hydroarm play``: SIGTERM closes it like Ctrl-C,
+and a parent killed outright (SIGKILL) leaves a server that stops by itself."""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+import threading
+
+import psutil
+import pytest
+
+from hydroarm.sim import load_scenario, simulate
+from tests.sim.helpers import JointPD
+
+from .conftest import free_port
+
+
+@pytest.fixture(scope="module")
+def result_dir(tmp_path_factory):
+    sc = load_scenario("paper-sim-sine", overrides={"duration": 0.3})
+    return simulate(sc, progress=False, controller=JointPD(sc.dt_control)).save(tmp_path_factory.mktemp("r") / "run")
+
+
+def _play(result_dir):
+    proc = subprocess.Popen([sys.executable, "-m", "hydroarm.cli", "play", str(result_dir), "--port", str(free_port())],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    ready = threading.Event()
+
+    def read():
+        for line in proc.stdout:
+            if line.startswith("playing"):
+                ready.set()
+
+    threading.Thread(target=read, daemon=True).start()
+    assert ready.wait(120), proc.stderr.read() if proc.poll() is not None else "no 'playing' line"
+    servers = [c for c in psutil.Process(proc.pid).children(recursive=True)
+               if "hydroarm.viz._server_main" in " ".join(c.cmdline())]
+    assert len(servers) == 1
+    return proc, servers[0]
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGKILL])
+def test_play_leaves_no_server_behind(result_dir, sig):
+    proc, server = _play(result_dir)
+    proc.send_signal(sig)
+    proc.wait(timeout=30)
+    if sig == signal.SIGTERM:
+        assert "Traceback" not in proc.stderr.read()
+    gone, alive = psutil.wait_procs([server], timeout=10.0)
+    assert not alive, f"the MeshCat server (pid {server.pid}) outlived its parent after {sig.name}"
