@@ -35,31 +35,36 @@ def test_rmse_max_and_chattering_closed_forms():
     assert m["observer_error_rms_Nm"] is None  # no observer
 
 
-def test_recovery_time_is_the_half_decay_time():
-    """e = A e^{−t/τ} on each joint: ‖e‖'s moving RMS halves τ ln 2 after its peak (at the start);
-    the window's length shifts the reported time by the window (end of the first halved window)."""
+def test_recovery_time_is_the_time_back_to_the_level_before_the_change():
+    """e = b + A e^{−t/τ} (different b, A per joint, same τ): ‖e‖ = ‖b‖ + ‖A‖ e^{−t/τ} when b ∥ A,
+    so its moving RMS is back within 1.25 ‖b‖ at t* = τ ln(‖A‖ / (0.25 ‖b‖)), reported at the end
+    of the 50-sample window that first reaches it (the window averages e^{−t/τ} over its span,
+    hence the tolerance). A change that never lifts the error past 1.25 ‖b‖ recovers at 0; an
+    error that stays up never does (NaN)."""
     dt, tau = 1e-3, 0.2
     t = np.arange(5000) * dt
-    e = np.column_stack([0.01 * np.exp(-t / tau)] * 3)
-    rec = recovery_time(t, e, window=50, search=2000)
-    assert abs(rec - (tau * np.log(2) + 0.05)) < 0.003, rec
-    # a bump that peaks later: measured from its peak on, reported from the change
-    bump = np.column_stack([np.where(t < 0.5, 0.02 * t, 0.01 * np.exp(-(t - 0.5) / tau))] * 3)
-    rec2 = recovery_time(t, bump, window=50, search=2000)
-    assert abs(rec2 - (0.5 + tau * np.log(2) + 0.05)) < 0.03, rec2
-    growing = np.column_stack([0.01 * t] * 3)  # peaks at the end of the search and never halves
-    assert np.isnan(recovery_time(t, growing, window=50, search=5000))
+    b = np.array([1.0, 2.0, 0.5]) * 1e-3
+    amp = 20.0 * b
+    e = b + amp * np.exp(-t / tau)[:, None]
+    base = float(np.linalg.norm(b))
+    rec = recovery_time(t, e, window=50, search=2000, baseline=base)
+    t_star = tau * np.log(np.linalg.norm(amp) / (0.25 * base))
+    assert abs(rec - (t_star + 0.025)) < 0.01, (rec, t_star)
+    assert recovery_time(t, np.tile(1.1 * b, (5000, 1)), window=50, search=2000, baseline=base) == 0.0
+    assert np.isnan(recovery_time(t, e + 2.0 * b, window=50, search=2000, baseline=base))
 
 
 def test_segments_follow_the_payload_schedule():
     n = 3000
     payload = np.where(np.arange(n) < 1000, 5.0, 20.0)
-    e = np.zeros((n, 3))
+    e = np.full((n, 3), 1e-3)
     e[1000:1100, 1] = 0.05  # a bump right after the change
     m = compute_metrics(fake_result(e, payload=payload))
     assert [s["payload_kg"] for s in m["segments"]] == [5.0, 20.0]
     assert np.isclose(m["segments"][1]["peak_error_after_change_rad"][1], 0.05)
-    assert 0.09 < m["segments"][1]["recovery_time_s"] < 0.16  # the bump lasts 0.1 s, window 0.05 s
+    assert np.isclose(m["segments"][1]["error_before_change_rms_rad"], np.sqrt(3) * 1e-3)
+    # the bump lasts 0.1 s; the 0.05 s window is back once it holds little enough of the bump
+    assert 0.1 < m["segments"][1]["recovery_time_s"] < 0.15
 
 
 def test_window_rmse_and_max_against_closed_forms():
