@@ -10,6 +10,7 @@ drawing never touches ``arm.data``. Scene paths, under the visualizer's root ``/
 - ``hydroarm/ghost/visuals/G``: the same geometries at the reference pose ``q_ref``, translucent;
 - ``hydroarm/trace/actual/cN``: the end-effector path, polyline chunks ``c0``, ``c1``, ... (orange);
 - ``hydroarm/trace/reference/cN``: the reference end-effector path (blue);
+- ``/Grid`` (MeshCat's floor grid): moved :data:`FLOOR_DROP` below the base, under the arm;
 - ``hydroarm/payload``: a unit cube scaled to a steel cube of the payload's mass (side
   (m / ρ)^(1/3), ρ = 7850 [kg/m³]) at the end-effector frame; hidden at 0 [kg].
 """
@@ -40,6 +41,13 @@ REFERENCE_COLOR = 0x1F6FD6  # blue, the ghost's hue
 PAYLOAD_COLOR = 0x4A525A  # steel grey
 CHUNK_POINTS = 64  # points per trace chunk: the live view re-sends only the newest chunk
 _HIDDEN_SCALE = 1e-6  # a zero-mass payload box in an animation: hidden and shrunk
+FLOOR_DROP = 0.005  # [m] MeshCat's floor grid is drawn this far below the base (z = 0)
+
+
+def _translation(x: float, y: float, z: float) -> np.ndarray:
+    m = np.eye(4)
+    m[:3, 3] = (x, y, z)
+    return m
 
 
 def payload_side(kg: float) -> float:
@@ -139,6 +147,9 @@ class ArmScene:
                 viz.initViewer(viewer=vis)
                 viz.loadViewerModel(rootNodeName=root, visual_color=color)
             vis[PAYLOAD].set_object(mg.Box([1.0, 1.0, 1.0]), mg.MeshPhongMaterial(color=PAYLOAD_COLOR))
+            # MeshCat's floor grid lies in z = 0, the plane of the base plate's underside, and shows
+            # through it there: lowered by FLOOR_DROP it stays under the whole arm
+            vis["/Grid"].set_transform(_translation(0.0, 0.0, -FLOOR_DROP))
             self._set_camera(vis)
 
     def _set_camera(self, vis) -> None:

@@ -50,3 +50,18 @@ def test_play_leaves_no_server_behind(result_dir, sig):
         assert "Traceback" not in proc.stderr.read()
     gone, alive = psutil.wait_procs([server], timeout=10.0)
     assert not alive, f"the MeshCat server (pid {server.pid}) outlived its parent after {sig.name}"
+
+
+def test_floor_grid_lies_below_the_base(paper_arm):
+    """The scene moves MeshCat's floor grid under the base plate (whose underside is z = 0)."""
+    import numpy as np
+
+    from hydroarm.viz.scene import FLOOR_DROP, ArmScene
+    from hydroarm.viz.server import MeshcatServer
+
+    with MeshcatServer(port=free_port()) as server:
+        ArmScene(paper_arm, server.visualizer())
+        grid = [c for c in server.scene() if c["type"] == "set_transform" and c["path"].rstrip("/").endswith("Grid")]
+    assert grid, "no transform of the floor grid"
+    m = np.asarray(grid[-1]["matrix"], float).reshape(4, 4, order="F")
+    assert np.isclose(m[2, 3], -FLOOR_DROP) and FLOOR_DROP > 0.0
