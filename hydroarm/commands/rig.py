@@ -6,7 +6,8 @@
   the rig a TOML describes (or a shipped one: bench, virtual, sim), logged to a result folder.
 - ``hydroarm rig check RIG_TOML``: validate a rig TOML and print its channel table.
 
-Exit codes of ``run``: 0 completed, 1 stopped by a safety limit or the watchdog, or a rig fault,
+Exit codes of ``run``: 0 completed, 1 stopped by a safety limit or the watchdog, a rig fault, or more
+missed deadlines than ``safety.max_missed_deadlines_pct`` (status ``degraded``),
 130 SIGINT, 143 SIGTERM, 2 a user error (bad file, unknown name).
 """
 

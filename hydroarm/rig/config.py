@@ -215,6 +215,8 @@ class SafetySection:
     slew_limit_v_per_s: float = field(5000.0, gt=0.0, unit="V/s", doc="commands are rate-limited to this")
     watchdog_periods: int = field(50, ge=1, doc="stop after this many periods without a fresh measurement")
     late_periods: int = field(20, ge=1, doc="stop after this many consecutive late computes")
+    max_missed_deadlines_pct: float = field(5.0, ge=0.0, le=100.0, unit="%",
+                                            doc="a run missing more of its deadlines ends 'degraded' (exit 1)")
 
     def __post_init__(self) -> None:
         for i, (lo, hi) in enumerate(zip(self.soft_lower_deg, self.soft_upper_deg)):

@@ -111,14 +111,54 @@ def run_rig(rig_config: str | Path | RigConfig, scenario_name: str, controller_n
             announce(f"hydroarm rig run: {controller.name} on {config.name} ({config.kind}, {rig.clock} clock) at "
                      f"{config.rate_hz:g} [Hz]: {scenario.name}, approach {approach_s:g} [s] + {duration:g} [s]; "
                      f"log {out}")
+            check_rig_scenario(rig, scenario, config)
             feed = None
             if viz:
                 from hydroarm.rig.live import LiveFeed
 
                 feed = LiveFeed(arm)
-            return run_loop(rig, controller, ref, rate_hz=config.rate_hz, samples=len(ref[0]), limits=limits,
+            report = run_loop(rig, controller, ref, rate_hz=config.rate_hz, samples=len(ref[0]), limits=limits,
                             log_dir=out, scenario=scenario, payload_kg=payload, arm=arm, viz=feed,
                             realtime=realtime, chunk_s=config.log.chunk_s, rt_priority=rt_priority,
                             meta={"rig_config": config.name, "rig_kind": config.kind, "approach_s": approach_s,
                                   "scenario": scenario.name},
                             files={"rig.toml": config.to_toml()})
+    return check_deadlines(report, config.safety.max_missed_deadlines_pct)
+
+
+def check_rig_scenario(rig, scenario, config) -> None:
+    """ScenarioError when the rig announced a scenario (a virtual rig's INFO) whose arm, plant or
+    payload schedule differ from ``scenario``'s: the log would describe a run that did not happen."""
+    from hydroarm.rig.protocol import IDENTITY_SECTIONS, scenario_identity
+
+    info = getattr(rig, "info", None) or {}
+    theirs = info.get("scenario_id")
+    if theirs is None or theirs == scenario_identity(scenario):
+        return
+    where = f" on port {config.udp.port}" if config.kind == "udp" else ""
+    raise ScenarioError(
+        f"the virtual rig{where} serves scenario {info.get('scenario') or '?'!r}, whose "
+        f"{', '.join(IDENTITY_SECTIONS)} differ from {scenario.name!r}'s: start it with "
+        f"`hydroarm rig virtual --scenario {scenario.name}` (same --set overrides), or run its scenario")
+
+
+def check_deadlines(report: LoopReport, max_pct: float) -> LoopReport:
+    """A completed run that missed more than ``max_pct`` % of its deadlines becomes ``degraded``
+    (its log's meta.json says so too): its timing does not describe a real-time run."""
+    import json
+
+    pct = (report.timing or {}).get("missed_deadlines_pct")
+    if report.status != "completed" or pct is None or not pct > max_pct:
+        return report
+    report.status = "degraded"
+    report.reason = (f"missed {pct:.1f} % of the deadlines, more than safety.max_missed_deadlines_pct = "
+                     f"{max_pct:g} %: the loop did not keep its rate")
+    if report.log_dir:
+        meta_path = Path(report.log_dir) / "meta.json"
+        try:
+            meta = json.loads(meta_path.read_text())
+            meta.update(status=report.status, message=report.reason)
+            meta_path.write_text(json.dumps(meta, indent=2))
+        except (OSError, ValueError):
+            pass
+    return report

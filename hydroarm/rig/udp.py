@@ -114,9 +114,9 @@ class UdpRig(Rig):
                 next_hello = now + 0.1
             for kind, flags, seq, body in self._recv_all(wait=0.02, quiet=True):
                 if kind == P.INFO and self.info is None:
-                    rate, cpr, zero, hold = body
+                    rate, cpr, zero, hold, identity, name = body
                     self.info = {"rate_hz": rate, "counts_per_rev": tuple(cpr), "zero_rad": tuple(zero),
-                                 "hold_s": hold}
+                                 "hold_s": hold, "scenario_id": identity, "scenario": name}
                     self.encoders = EncoderScale(tuple(cpr), (1, 1, 1), tuple(zero))
                 elif kind == P.STATE and self.info is not None:
                     self._accept_state(flags, seq, body)
@@ -208,8 +208,9 @@ class UdpRig(Rig):
         if self.is_open:
             try:
                 self._send(P.encode_bye(self._next_seq()), during="BYE")
-            except RigError as exc:
+            except RigError as exc:  # the rig is gone: the 0 V sent before is not known to have arrived
                 self.safe_stop_error = str(exc)
+                self.safe = False
                 ok = False
         return ok
 

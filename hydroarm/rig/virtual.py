@@ -112,6 +112,7 @@ class VirtualRig:
 
         scheduler = realtime_priority(rt_priority)
         bench, T, sock, faults = self.bench, self.period, self.sock, self.faults
+        identity = P.scenario_identity(self.scenario)  # sent in INFO: a client checks it against its scenario
         rng = np.random.default_rng(faults.seed)
         drop = faults.drop
         stall_s = faults.stall_ms * 1e-3
@@ -159,8 +160,8 @@ class VirtualRig:
                             client, cmd_seq, last_cmd, bye = addr, None, -math.inf, False
                             st["hellos"] += 1
                             enc = bench.encoders
-                            self._send(P.encode_info(out_seq, 1.0 / T, enc.counts_per_rev, enc.zero_rad, self.hold_s),
-                                       addr)
+                            self._send(P.encode_info(out_seq, 1.0 / T, enc.counts_per_rev, enc.zero_rad, self.hold_s,
+                                                     identity, self.scenario.name), addr)
                         elif addr != client:
                             continue
                         elif kind == P.COMMAND:

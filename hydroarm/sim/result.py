@@ -38,8 +38,9 @@ __all__ = ["RESULT_FILES", "SERIES", "STATUSES", "Result", "clear_result", "load
 RESULT_FILES = ("result.npz", "scenario.toml", "metrics.json", "meta.json", "result.csv", "result.mat")
 
 #: What ``Result.status`` may read: a run that reached its end, left the physical envelope, was
-#: stopped by SIGINT / SIGTERM, or (rig logs) is still being written or lost its loop process.
-STATUSES = ("completed", "diverged", "interrupted", "running", "killed")
+#: stopped by SIGINT / SIGTERM, or (rig logs) is still being written, lost its loop process, was
+#: stopped by a safety limit, hit a fault or an error, or missed too many of its deadlines.
+STATUSES = ("completed", "diverged", "interrupted", "running", "killed", "stopped", "fault", "error", "degraded")
 
 #: name -> (columns, unit, description); columns 0 means a 1-D series
 SERIES = {

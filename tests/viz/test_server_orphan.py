@@ -55,7 +55,6 @@ def test_play_leaves_no_server_behind(result_dir, sig):
 def test_floor_grid_lies_below_the_base(paper_arm):
     """The scene moves MeshCat's floor grid under the base plate (whose underside is z = 0)."""
     import numpy as np
-
     from hydroarm.viz.scene import FLOOR_DROP, ArmScene
     from hydroarm.viz.server import MeshcatServer
 
