@@ -143,12 +143,14 @@ def check_rig_scenario(rig, scenario, config) -> None:
 
 
 def check_deadlines(report: LoopReport, max_pct: float) -> LoopReport:
-    """A completed run that missed more than ``max_pct`` % of its deadlines becomes ``degraded``
-    (its log's meta.json says so too): its timing does not describe a real-time run."""
+    """A completed run on a wall clock (a bench, a virtual rig) that missed more than ``max_pct`` %
+    of its deadlines becomes ``degraded`` (its log's meta.json says so too): its timing does not
+    describe a real-time run. On a simulated clock the plant waits for the loop, so a late
+    period changes nothing and is not counted against the run."""
     import json
 
     pct = (report.timing or {}).get("missed_deadlines_pct")
-    if report.status != "completed" or pct is None or not pct > max_pct:
+    if report.status != "completed" or report.clock != "wall" or pct is None or not pct > max_pct:
         return report
     report.status = "degraded"
     report.reason = (f"missed {pct:.1f} % of the deadlines, more than safety.max_missed_deadlines_pct = "

@@ -51,6 +51,9 @@ def test_too_many_missed_deadlines_is_degraded(tmp_path):
     assert json.loads((tmp_path / "meta.json").read_text())["status"] == "degraded"
     assert check_deadlines(_report(4.9), 5.0).status == "completed"
     assert check_deadlines(_report(49.0, status="stopped"), 5.0).status == "stopped"  # a stop says more
+    simulated = _report(49.0)
+    simulated.clock = "simulated"  # the plant waits for the loop: late periods change nothing
+    assert check_deadlines(simulated, 5.0).status == "completed"
 
 
 def test_rig_run_past_the_threshold_exits_non_zero(tmp_path):
