@@ -78,7 +78,9 @@ def test_rig_run_past_the_threshold_exits_non_zero(tmp_path):
 
 
 def test_a_rig_gone_before_bye_is_not_safe(tmp_path):
-    """The virtual rig killed mid-run: the BYE is refused, so the safe state is not confirmed."""
+    """The virtual rig killed mid-run: the BYE is refused ("connection refused"), so the summary
+    must not confirm the safe state."""
+    import select
     import time
 
     vr = VirtualRigProcess(duration=60, scenario=EXP)
@@ -86,11 +88,17 @@ def test_a_rig_gone_before_bye_is_not_safe(tmp_path):
                                      "--rig-set", "safety.watchdog_periods=100000",
                                      "--rig-set", "safety.late_periods=100000",
                                      "--rig-set", "safety.max_missed_deadlines_pct=100",
-                                     "--scenario", EXP, "--duration", "4", "--out", str(tmp_path / "run")),
+                                     "--scenario", EXP, "--duration", "3", "--approach", "0",
+                                     "--out", str(tmp_path / "run")),
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    time.sleep(3.0)
+    end = time.monotonic() + 90
+    while time.monotonic() < end:
+        r, _, _ = select.select([p.stdout], [], [], 1.0)
+        if r and p.stdout.readline().startswith("hydroarm rig run:"):
+            break
+    time.sleep(1.0)
     vr.kill()
     out, err = p.communicate(timeout=60)
-    if "safe_stop_error" in out:
-        assert "safe state: NOT CONFIRMED" in out and "safe state: yes" not in out, out
     assert "Traceback" not in err, err
+    assert "safe_stop_error" in out, out
+    assert "safe state: NOT CONFIRMED" in out and "safe state: yes" not in out, out
