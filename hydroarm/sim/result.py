@@ -32,7 +32,8 @@ import numpy as np
 
 from hydroarm.errors import HydroarmError, ScenarioError
 
-__all__ = ["RESULT_FILES", "SERIES", "STATUSES", "Result", "clear_result", "load_result"]
+__all__ = ["RESULT_FILES", "SERIES", "STATUSES", "Result", "check_memory", "clear_result", "load_result",
+           "log_bytes"]
 
 #: The files a result folder may hold; a save removes all of them before moving the new ones in.
 RESULT_FILES = ("result.npz", "scenario.toml", "metrics.json", "meta.json", "result.csv", "result.mat")
@@ -161,6 +162,53 @@ class Result:
         path = Path(path)
         savemat(path, {k: np.asarray(v, float) for k, v in self.series.items()}, do_compression=True)
         return path
+
+
+#: float64 values held per control sample, beyond the log's series: the reference samples (t,
+#: q_d, q̇_d, q̈_d), the end-effector positions computed after the run (ee, ee_d) and the
+#: metrics' temporaries (e, |e| and a few 3-column reductions).
+_EXTRA_FLOATS = 10 + 6 + 12
+
+
+def log_bytes(n_samples: int) -> int:
+    """Bytes a run of ``n_samples`` control samples holds in memory at its peak (log + extras)."""
+    per = sum(max(c, 1) for c, _, _ in SERIES.values()) + _EXTRA_FLOATS
+    return int(n_samples) * per * 8
+
+
+def _available_memory() -> int | None:
+    """Bytes of memory available to a new allocation (Linux MemAvailable), None if unknown."""
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
+def _size(n: float) -> str:
+    for unit in ("B", "kB", "MB", "GB", "TB", "PB"):
+        if n < 1000 or unit == "PB":
+            return f"{n:.3g} {unit}"
+        n /= 1000.0
+    return f"{n:.3g} PB"
+
+
+def check_memory(sc) -> None:
+    """ScenarioError when the log of scenario ``sc`` cannot fit in the memory available (80 % of
+    it), naming the size; called by ``load_scenario`` and ``simulate`` before any allocation."""
+    need = log_bytes(sc.n_control)
+    avail = _available_memory()
+    if avail is not None and need > 0.8 * avail:
+        raise ScenarioError(
+            f"duration = {sc.duration:g} [s] at dt_control = {sc.dt_control:g} [s] ({sc.n_control:.4g} samples) "
+            f"needs about {_size(need)} of memory for the log ({_size(log_bytes(1))} per sample), more than the "
+            f"{_size(avail)} available: shorten the run or split it into several")
 
 
 def clear_result(directory: str | Path) -> None:

@@ -358,6 +358,9 @@ def _validate_semantics(sc: Scenario) -> None:
     if presets is not None and sc.controller.preset not in presets:
         raise ScenarioError(f"controller.preset: unknown preset {sc.controller.preset!r}; "
                             f"valid: {', '.join(sorted(presets))}")
+    from hydroarm.sim.result import check_memory
+
+    check_memory(sc)  # before anything allocates a sample per control period
     if sc.reference.type.startswith("task-") or sc.reference.type == "table":
         _check_task_reachable(sc)
     _check_limits(sc)

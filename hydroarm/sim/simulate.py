@@ -14,7 +14,7 @@ up to then is kept (``result.status == "diverged"``) and attached to the excepti
 before the stop are kept (``result.status == "interrupted"``) and attached to the
 :class:`~hydroarm.errors.Interrupted` raised.
 
-Before anything is allocated, the run's memory is estimated (:func:`log_bytes`: the log holds
+Before anything is allocated, the run's memory is estimated (:func:`~hydroarm.sim.result.log_bytes`: the log holds
 every series of :data:`~hydroarm.sim.result.SERIES` for every control sample, about 0.7 kB per
 sample) and a run that would not fit in the memory available is refused with a
 :class:`~hydroarm.errors.ScenarioError` giving the size. Progress goes to stderr: a tqdm bar on a
@@ -24,7 +24,6 @@ every :data:`PROGRESS_INTERVAL` seconds of wall time.
 
 from __future__ import annotations
 
-import os
 import sys
 import time
 from pathlib import Path
@@ -38,7 +37,7 @@ from hydroarm.sim._rk4 import sample_terms, state_within
 from hydroarm.sim.metrics import run_facts
 from hydroarm.sim.plant import Plant
 from hydroarm.sim.reference import callable_name, check_within_limits, evaluate_callable, evaluate_reference
-from hydroarm.sim.result import SERIES, Result
+from hydroarm.sim.result import SERIES, Result, check_memory, log_bytes
 from hydroarm.sim.sensors import SensorModel
 
 __all__ = ["build_controller", "build_plant", "log_bytes", "resolve_urdf", "simulate"]
@@ -49,52 +48,6 @@ PRESSURE_BOUND = 1.0e8
 
 #: [s] of wall time between progress lines when stderr is not a terminal.
 PROGRESS_INTERVAL = 10.0
-
-#: float64 values held per control sample, beyond the log's series: the reference samples (t,
-#: q_d, q̇_d, q̈_d), the end-effector positions computed after the run (ee, ee_d) and the
-#: metrics' temporaries (e, |e| and a few 3-column reductions).
-_EXTRA_FLOATS = 10 + 6 + 12
-
-
-def log_bytes(n_samples: int) -> int:
-    """Bytes a run of ``n_samples`` control samples holds in memory at its peak (log + extras)."""
-    per = sum(max(c, 1) for c, _, _ in SERIES.values()) + _EXTRA_FLOATS
-    return int(n_samples) * per * 8
-
-
-def _available_memory() -> int | None:
-    """Bytes of memory available to a new allocation (Linux MemAvailable), None if unknown."""
-    try:
-        with open("/proc/meminfo") as f:
-            for line in f:
-                if line.startswith("MemAvailable:"):
-                    return int(line.split()[1]) * 1024
-    except (OSError, ValueError, IndexError):
-        pass
-    try:
-        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
-    except (ValueError, OSError, AttributeError):
-        return None
-
-
-def _size(n: float) -> str:
-    for unit in ("B", "kB", "MB", "GB", "TB", "PB"):
-        if n < 1000 or unit == "PB":
-            return f"{n:.3g} {unit}"
-        n /= 1000.0
-    return f"{n:.3g} PB"
-
-
-def _check_memory(sc) -> None:
-    """ScenarioError when the run's log cannot fit in the memory available (80 % of it)."""
-    need = log_bytes(sc.n_control)
-    avail = _available_memory()
-    if avail is not None and need > 0.8 * avail:
-        raise ScenarioError(
-            f"duration = {sc.duration:g} [s] at dt_control = {sc.dt_control:g} [s] ({sc.n_control:.4g} samples) "
-            f"needs about {_size(need)} of memory for the log ({_size(log_bytes(1))} per sample), more than the "
-            f"{_size(avail)} available: shorten the run or split it into several")
-
 
 def resolve_urdf(name: str) -> Path:
     """A shipped URDF name (``hydroarm.urdf``) or a path."""
@@ -164,8 +117,9 @@ class _LineProgress:
     """Progress for a stderr that is not a terminal: a start line, then one line every
     ``interval`` seconds of wall time (the clock is read once per 1000 samples)."""
 
-    def __init__(self, total: int, desc: str, dt: float, interval: float = PROGRESS_INTERVAL) -> None:
-        self.total, self.desc, self.dt, self.interval = total, desc, dt, interval
+    def __init__(self, total: int, desc: str, dt: float, interval: float | None = None) -> None:
+        self.total, self.desc, self.dt = total, desc, dt
+        self.interval = PROGRESS_INTERVAL if interval is None else interval
         self.n = 0
         self.t0 = self.last = time.perf_counter()
         print(f"{desc}: simulating {total * dt:g} [s] ({total} control samples) ...", file=sys.stderr, flush=True)
@@ -213,7 +167,7 @@ def simulate(scenario, progress: bool = True, viz=False, controller=None, contro
     plant = build_plant(sc)
     ctrl = controller if controller is not None else build_controller(sc, controller_name)
     sensors = SensorModel(sc.sensors, sc.dt_control, sc.seed)
-    _check_memory(sc)
+    check_memory(sc)
     N = sc.n_control
     t = np.arange(N) * sc.dt_control
     q_d, qd_d, qdd_d = _reference_samples(sc, t, plant.arm, reference)
