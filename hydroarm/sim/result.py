@@ -229,7 +229,7 @@ def load_result(directory: str | Path) -> Result:
     d = Path(directory)
     npz = d / "result.npz"
     if not d.is_dir():
-        raise ScenarioError(f"result folder {str(d)!r} does not exist")
+        raise ScenarioError(f"{str(d)!r} is not a hydroarm result folder (it does not exist)")
     if not npz.is_file():
         raise ScenarioError(f"{str(d)!r} is not a hydroarm result folder (no result.npz)")
     try:
