@@ -7,9 +7,9 @@ from __future__ import annotations
 import matplotlib
 import numpy as np
 import pytest
+from hydroarm.viz import figures as F
 
 from hydroarm.sim import load_scenario, simulate
-from hydroarm.viz import figures as F
 from tests.sim.helpers import JointPD
 
 matplotlib.use("Agg")
