@@ -14,9 +14,10 @@ up to then is kept (``result.status == "diverged"``) and attached to the excepti
 before the stop are kept (``result.status == "interrupted"``) and attached to the
 :class:`~hydroarm.errors.Interrupted` raised.
 
-Before anything is allocated, the run's memory is estimated (:func:`~hydroarm.sim.result.log_bytes`: the log holds
-every series of :data:`~hydroarm.sim.result.SERIES` for every control sample, about 0.7 kB per
-sample) and a run that would not fit in the memory available is refused with a
+Before anything is allocated, the run's memory is estimated
+(:func:`~hydroarm.sim.result.log_bytes`: the log holds every series of
+:data:`~hydroarm.sim.result.SERIES` for every control sample, about 0.7 kB per sample) and a run
+that would not fit in the memory available is refused with a
 :class:`~hydroarm.errors.ScenarioError` giving the size. Progress goes to stderr: a tqdm bar on a
 terminal; elsewhere (a log file, a notebook) a start line with the simulated duration and a line
 every :data:`PROGRESS_INTERVAL` seconds of wall time.
@@ -37,10 +38,10 @@ from hydroarm.sim._rk4 import sample_terms, state_within
 from hydroarm.sim.metrics import run_facts
 from hydroarm.sim.plant import Plant
 from hydroarm.sim.reference import callable_name, check_within_limits, evaluate_callable, evaluate_reference
-from hydroarm.sim.result import SERIES, Result, check_memory, log_bytes
+from hydroarm.sim.result import SERIES, Result, check_memory
 from hydroarm.sim.sensors import SensorModel
 
-__all__ = ["build_controller", "build_plant", "log_bytes", "resolve_urdf", "simulate"]
+__all__ = ["build_controller", "build_plant", "resolve_urdf", "simulate"]
 
 #: Physical bounds that stop a run (docs/parameters.md): |q̇| [rad/s] and pressure [Pa].
 VELOCITY_BOUND = 20.0
@@ -48,6 +49,7 @@ PRESSURE_BOUND = 1.0e8
 
 #: [s] of wall time between progress lines when stderr is not a terminal.
 PROGRESS_INTERVAL = 10.0
+
 
 def resolve_urdf(name: str) -> Path:
     """A shipped URDF name (``hydroarm.urdf``) or a path."""
