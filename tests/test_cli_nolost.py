@@ -300,3 +300,15 @@ def test_sigterm_to_compare_stops_its_workers(tmp_path):
     gone, alive = psutil.wait_procs(workers, timeout=5.0)
     assert not alive
     assert not (out / "afbsmc" / "result.npz").exists()
+
+
+def test_a_partial_result_without_samples_is_one_line(good, tmp_path):
+    """A run stopped before its first sample saves an empty result: nothing to report or play."""
+    from hydroarm.sim.result import Result
+
+    r = load_result(good)
+    Result({k: v[:0] for k, v in r.series.items()}, r.scenario_toml, "interrupted", "stopped", r.meta).save(
+        tmp_path / "empty")
+    for args in (["report", str(tmp_path / "empty"), "--out", str(tmp_path / "fig")],
+                 ["play", str(tmp_path / "empty"), "--html", str(tmp_path / "x.html")]):
+        assert "holds no samples" in one_line_error(cli(*args))

@@ -124,6 +124,8 @@ def _shared_legend(fig, ax, ncol=None) -> None:
     seen = {}
     for h, lab in zip(handles, labels, strict=True):
         seen.setdefault(lab, h)
+    if not seen:
+        return
     fig.legend(list(seen.values()), list(seen), loc="upper center", ncol=ncol or len(seen), fontsize=8,
                frameon=False, bbox_to_anchor=(0.5, 1.0 - 0.4 / fig.get_figheight()))
 

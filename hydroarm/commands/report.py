@@ -62,6 +62,7 @@ def default_out(dirs: list[Path], names: list[str]) -> Path:
 
 
 def run(args) -> int:
+    from hydroarm.errors import ScenarioError
     from hydroarm.sim import load_result
     from hydroarm.sim.metrics import metrics_table
     from hydroarm.viz.figures import write_figures
@@ -70,6 +71,8 @@ def run(args) -> int:
     dirs = [Path(d) for d in args.results]
     for d in dirs:
         r = load_result(d)
+        if len(r) == 0:
+            raise ScenarioError(f"{str(d)!r} holds no samples (status {r.status}): nothing to report")
         name = r.meta.get("controller", d.name)
         if name in results:
             name = f"{name} ({d.name})"
