@@ -4,8 +4,8 @@ chattering, joint speeds against the URDF's limits, and FLS 2's input clipping.
 All errors are e = q − q_d [rad] (reported also in deg for reading). Per joint and overall RMSE
 and max |e| over the whole run, inside ``metrics.window = [t0, t1]`` (``window``: samples with
 t0 ≤ t_k ≤ t1; ``[t0]`` runs to the end; a t1 past the end is the end) and over each payload
-segment; peak error and recovery time after each payload change (:func:`recovery_time`: the time
-until the error is back to the level it had before the change); RMS voltage; fraction of time in
+segment; after each payload change, the peak |e| over the next 2 s and the RMS of ‖e‖ over the
+0.5 s before it and the 2 s after it; RMS voltage; fraction of time in
 saturation; chattering index (total variation of u per second [V/s]); observer error RMS
 (d̂ − τ_load).
 
@@ -43,34 +43,14 @@ def _rms(x, axis=0):
     return np.sqrt(np.mean(np.square(x), axis=axis)) if len(x) else np.full(np.shape(x)[1:], np.nan)
 
 
-#: The error is "back" after a payload change once its moving RMS is at most this many times the
-#: level it had before the change (the noise of a moving RMS over 50 ms is well inside 25 %).
-RECOVERY_MARGIN = 1.25
-RECOVERY_BEFORE_S = 0.5  # [s] before a change over which the level before it is measured
-RECOVERY_WINDOW_S = 0.05  # [s] of the moving RMS
+AFTER_CHANGE_S = 2.0  # [s] after a payload change: its peak error and RMS
+BEFORE_CHANGE_S = 0.5  # [s] before a payload change: the RMS the one after is compared with
 
-
-def recovery_time(t, err, window: int, search: int, baseline: float) -> float:
-    """Seconds from ``t[0]`` (a payload change) until the tracking error is back to the level it
-    had before the change: the first time after its peak (within the first ``search`` samples)
-    that the moving RMS of the error norm ‖e‖ over ``window`` samples (the time reported is the
-    end of that window) is at most :data:`RECOVERY_MARGIN` × ``baseline``, the RMS of ‖e‖ over
-    the :data:`RECOVERY_BEFORE_S` before the change. 0 when the change never lifts the error past
-    that; NaN when it is not back within the segment (the new load keeps the error up)."""
-    n = len(t)
-    if n < window + 1 or not baseline > 0.0:
-        return float("nan")
-    sq = np.sum(np.square(err), axis=1)
-    c = np.concatenate([[0.0], np.cumsum(sq)])
-    mov = np.sqrt(np.maximum(c[window:] - c[:-window], 0.0) / window)  # mov[i]: samples i .. i+window-1
-    level = RECOVERY_MARGIN * baseline
-    k_peak = int(np.argmax(mov[:max(1, min(search, len(mov)))]))
-    if mov[k_peak] <= level:
-        return 0.0
-    below = np.nonzero(mov[k_peak:] <= level)[0]
-    if len(below) == 0:
-        return float("nan")
-    return float(t[k_peak + below[0] + window - 1] - t[0])
+# No recovery time is reported: along a moving reference the error has no steady level to come
+# back to (it follows the reference's phase), and the new load shifts its level, so a "time to
+# recover" depends on the threshold more than on the controller (a half-decay time read NaN for
+# the 20 kg segment and the decay of a small bump elsewhere). The peak and the RMS after a change
+# against the RMS before it say what the paper's figures show.
 
 
 def _scenario_window(result):
@@ -172,13 +152,11 @@ def compute_metrics(result, window=None) -> dict:
             "max_abs_error_rad": np.abs(e[a:b]).max(axis=0).tolist(),
         }
         if a > 0:
-            window = e[a:min(b, a + int(round(2.0 / dt)))]
-            seg["peak_error_after_change_rad"] = np.abs(window).max(axis=0).tolist()
-            before = e[max(0, a - int(round(RECOVERY_BEFORE_S / dt))):a]
+            after = e[a:min(b, a + int(round(AFTER_CHANGE_S / dt)))]
+            before = e[max(0, a - int(round(BEFORE_CHANGE_S / dt))):a]
+            seg["peak_error_after_change_rad"] = np.abs(after).max(axis=0).tolist()
+            seg["error_after_change_rms_rad"] = float(np.sqrt(np.mean(np.sum(np.square(after), axis=1))))
             seg["error_before_change_rms_rad"] = float(np.sqrt(np.mean(np.sum(np.square(before), axis=1))))
-            seg["recovery_time_s"] = recovery_time(t[a:b], e[a:b], window=max(1, int(round(RECOVERY_WINDOW_S / dt))),
-                                                   search=int(round(2.0 / dt)),
-                                                   baseline=seg["error_before_change_rms_rad"])
         segments.append(seg)
     m["segments"] = segments
     return m
@@ -248,19 +226,19 @@ def metrics_table(metrics: dict[str, dict]) -> str:
     segs = next(iter(metrics.values()))["segments"]
     if len(segs) > 1:
         head = " | ".join(f"{s['t_start_s']:g}–{s['t_end_s']:.3g} s, {s['payload_kg']:g} kg" for s in segs)
-        lines += ["", "Overall RMSE [deg] per payload segment, and peak |e| [deg] in the 2 s after each change / "
-                      f"recovery time [s] (rec.: until the 50 ms moving RMS of ‖e‖ is back within "
-                      f"{RECOVERY_MARGIN:g} × its RMS over the {RECOVERY_BEFORE_S:g} s before the change; "
-                      "not back: not within the segment, the new load keeps the error up):", "",
+        lines += ["", f"Overall RMSE [deg] per payload segment; after each change, the peak |e| [deg] in the "
+                      f"{AFTER_CHANGE_S:g} s after it, and the RMS of ‖e‖ [deg] in the {AFTER_CHANGE_S:g} s after it "
+                      f"against the {BEFORE_CHANGE_S:g} s before it (no recovery time: along a moving reference "
+                      "the error has no steady level to return to, see hydroarm/sim/metrics.py):", "",
                   f"| controller | {head} |", "|---|" + "---|" * len(segs)]
         for name, m in metrics.items():
             cells = []
             for s in m["segments"]:
                 cell = f"{np.degrees(np.sqrt(np.mean(np.square(s['rmse_rad'])))):.3f}"
                 if "peak_error_after_change_rad" in s:
-                    rec = s["recovery_time_s"]
-                    cell += f" (peak {np.degrees(max(s['peak_error_after_change_rad'])):.2f}, " + \
-                            ("not back)" if rec != rec else f"rec. {rec:.2f})")
+                    cell += (f" (peak {np.degrees(max(s['peak_error_after_change_rad'])):.2f}, RMS "
+                             f"{np.degrees(s['error_before_change_rms_rad']):.2f} → "
+                             f"{np.degrees(s['error_after_change_rms_rad']):.2f})")
                 cells.append(cell)
             lines.append(f"| {name} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from hydroarm.sim.metrics import compute_metrics, metrics_table, recovery_time
+from hydroarm.sim.metrics import compute_metrics, metrics_table
 from hydroarm.sim.result import SERIES, Result
 
 
@@ -35,25 +35,6 @@ def test_rmse_max_and_chattering_closed_forms():
     assert m["observer_error_rms_Nm"] is None  # no observer
 
 
-def test_recovery_time_is_the_time_back_to_the_level_before_the_change():
-    """e = b + A e^{−t/τ} (different b, A per joint, same τ): ‖e‖ = ‖b‖ + ‖A‖ e^{−t/τ} when b ∥ A,
-    so its moving RMS is back within 1.25 ‖b‖ at t* = τ ln(‖A‖ / (0.25 ‖b‖)), reported at the end
-    of the 50-sample window that first reaches it (the window averages e^{−t/τ} over its span,
-    hence the tolerance). A change that never lifts the error past 1.25 ‖b‖ recovers at 0; an
-    error that stays up never does (NaN)."""
-    dt, tau = 1e-3, 0.2
-    t = np.arange(5000) * dt
-    b = np.array([1.0, 2.0, 0.5]) * 1e-3
-    amp = 20.0 * b
-    e = b + amp * np.exp(-t / tau)[:, None]
-    base = float(np.linalg.norm(b))
-    rec = recovery_time(t, e, window=50, search=2000, baseline=base)
-    t_star = tau * np.log(np.linalg.norm(amp) / (0.25 * base))
-    assert abs(rec - (t_star + 0.025)) < 0.01, (rec, t_star)
-    assert recovery_time(t, np.tile(1.1 * b, (5000, 1)), window=50, search=2000, baseline=base) == 0.0
-    assert np.isnan(recovery_time(t, e + 2.0 * b, window=50, search=2000, baseline=base))
-
-
 def test_segments_follow_the_payload_schedule():
     n = 3000
     payload = np.where(np.arange(n) < 1000, 5.0, 20.0)
@@ -63,8 +44,10 @@ def test_segments_follow_the_payload_schedule():
     assert [s["payload_kg"] for s in m["segments"]] == [5.0, 20.0]
     assert np.isclose(m["segments"][1]["peak_error_after_change_rad"][1], 0.05)
     assert np.isclose(m["segments"][1]["error_before_change_rms_rad"], np.sqrt(3) * 1e-3)
-    # the bump lasts 0.1 s; the 0.05 s window is back once it holds little enough of the bump
-    assert 0.1 < m["segments"][1]["recovery_time_s"] < 0.15
+    # 2 s after the change (dt 1e-3, 2000 samples): 100 with ‖e‖² = 2e-6 + 0.05², 1900 with 3e-6
+    expect = np.sqrt((100 * (2e-6 + 0.05**2) + 1900 * 3e-6) / 2000)
+    assert np.isclose(m["segments"][1]["error_after_change_rms_rad"], expect)
+    assert "recovery_time_s" not in m["segments"][1]
 
 
 def test_window_rmse_and_max_against_closed_forms():
