@@ -166,6 +166,9 @@ def joint_tracking(results: Mapping) -> plt.Figure:
                 s_ax.plot(r.t, errs[i], **_style(name, i), label=name)
             s_ax.axhline(0.0, color="k", lw=0.5)
             s_ax.set_xlim(0.0, win[0])
+            lim = _limits(errs, ts, 0.0, win[0])
+            if lim:
+                s_ax.set_ylim(*lim)
             s_ax.set_ylabel("error q − q_d [deg]")
             s_ax.set_title(f"error at the start (0–{win[0]:.3g} s, own scale)", fontsize=9)
         else:

@@ -47,15 +47,16 @@ def test_error_axes_follow_the_tracking_window_and_the_start_has_its_own(results
     axes = np.array(fig.axes).reshape(3, 3)
     for j in range(3):
         inside = [np.degrees(r.q[:, j] - r.q_d[:, j])[r.t >= 0.5] for r in results.values()]
-        everything = [np.degrees(r.q[:, j] - r.q_d[:, j]) for r in results.values()]
         lo, hi = axes[1, j].get_ylim()
         assert lo <= min(x.min() for x in inside) and hi >= max(x.max() for x in inside)
         span = max(x.max() for x in inside) - min(x.min() for x in inside)
         assert hi - lo <= 1.2 * span + 1e-9  # the window's range, with a small margin only
         assert axes[1, j].get_xlim() == pytest.approx((0.5, 2.999))
         assert axes[2, j].get_xlim() == pytest.approx((0.0, 0.5))  # the start, on its own scale
-        if max(x.max() for x in everything) > hi:  # the start would have flattened the window's panel
-            assert axes[2, j].get_ylim()[1] > hi
+        start = [np.degrees(r.q[:, j] - r.q_d[:, j])[r.t <= 0.5] for r in results.values()]
+        s_lo, s_hi = axes[2, j].get_ylim()
+        assert s_lo <= min(x.min() for x in start) and s_hi >= max(x.max() for x in start)
+        assert s_hi - s_lo <= 1.2 * (max(x.max() for x in start) - min(x.min() for x in start)) + 1e-9
 
 
 def test_controllers_are_told_apart(results):
