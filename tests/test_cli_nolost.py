@@ -266,22 +266,31 @@ def test_sigint_in_the_first_second_always_stops_the_run(good, tmp_path):
     assert time.monotonic() - t_start < 90.0
 
 
+def _compare_results(out, names):
+    """Status of each controller's result in a comparison folder (None: no result)."""
+    return {n: (load_result(out / n).status if (out / n / "result.npz").exists() else None) for n in names}
+
+
 def test_compare_stops_promptly_and_runs_no_more_controllers(tmp_path):
+    """Ctrl-C in a terminal reaches the whole process group. Runs of 120 s: the two running at the
+    interrupt save partial results, the two pending never start, and the old table is gone."""
     out = tmp_path / "cmp"
-    proc = _start(["compare", "paper-sim-sine", "--set", "duration=30", "--out", str(out), "--jobs", "2"],
+    out.mkdir()
+    (out / "metrics.json").write_text("{}")  # an earlier comparison's table
+    names = ["pid", "bsmc", "fbsmc", "afbsmc"]
+    proc = _start(["compare", "paper-sim-sine", "--set", "duration=120", "--out", str(out), "--jobs", "2"],
                   start_new_session=True)
     _wait_for_line(proc.stdout, "running", timeout=60)
     time.sleep(4.0)
-    os.killpg(proc.pid, signal.SIGINT)  # as Ctrl-C in a terminal: the whole process group
+    os.killpg(proc.pid, signal.SIGINT)
     t0 = time.monotonic()
     _, err = proc.communicate(timeout=60)
     assert time.monotonic() - t0 < 15.0, err
     line = one_line_error(subprocess.CompletedProcess([], proc.returncode, "", err), code=130)
     assert "no further controller runs" in line
-    assert not (out / "fbsmc" / "result.npz").exists() and not (out / "afbsmc" / "result.npz").exists()
-    for n in ("pid", "bsmc"):
-        if (out / n / "result.npz").exists():
-            assert load_result(out / n).status == "interrupted"
+    status = _compare_results(out, names)
+    assert status["fbsmc"] is None and status["afbsmc"] is None, status  # never started
+    assert {status["pid"], status["bsmc"]} <= {"interrupted", None}, status
     assert not (out / "metrics.json").exists()
 
 
@@ -289,8 +298,9 @@ def test_sigterm_to_compare_stops_its_workers(tmp_path):
     import psutil
 
     out = tmp_path / "cmp"
-    proc = _start(["compare", "paper-sim-sine", "--set", "duration=30", "--out", str(out), "--jobs", "2",
-                   "--controllers", "pid,bsmc,afbsmc"])
+    names = ["pid", "bsmc", "afbsmc"]
+    proc = _start(["compare", "paper-sim-sine", "--set", "duration=120", "--out", str(out), "--jobs", "2",
+                   "--controllers", ",".join(names)])
     _wait_for_line(proc.stdout, "running", timeout=60)
     time.sleep(4.0)
     workers = psutil.Process(proc.pid).children(recursive=True)
@@ -299,7 +309,9 @@ def test_sigterm_to_compare_stops_its_workers(tmp_path):
     one_line_error(subprocess.CompletedProcess([], proc.returncode, "", err), code=143)
     gone, alive = psutil.wait_procs(workers, timeout=5.0)
     assert not alive
-    assert not (out / "afbsmc" / "result.npz").exists()
+    status = _compare_results(out, names)
+    assert status["afbsmc"] is None and {status["pid"], status["bsmc"]} <= {"interrupted", None}, status
+    assert "interrupted" in status.values()  # the workers got SIGTERM and saved what they had
 
 
 def test_a_partial_result_without_samples_is_one_line(good, tmp_path):
