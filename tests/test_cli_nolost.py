@@ -291,6 +291,7 @@ def test_compare_stops_promptly_and_runs_no_more_controllers(tmp_path):
     status = _compare_results(out, names)
     assert status["fbsmc"] is None and status["afbsmc"] is None, status  # never started
     assert {status["pid"], status["bsmc"]} <= {"interrupted", None}, status
+    assert "interrupted" in status.values()  # the running ones saved what they had
     assert not (out / "metrics.json").exists()
 
 
