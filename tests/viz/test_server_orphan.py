@@ -64,3 +64,29 @@ def test_floor_grid_lies_below_the_base(paper_arm):
     assert grid, "no transform of the floor grid"
     m = np.asarray(grid[-1]["matrix"], float).reshape(4, 4, order="F")
     assert np.isclose(m[2, 3], -FLOOR_DROP) and FLOOR_DROP > 0.0
+
+
+def test_sigterm_to_run_viz_closes_the_server_and_keeps_the_partial_run(tmp_path):
+    from hydroarm.sim import load_result
+
+    out = tmp_path / "run"
+    proc = subprocess.Popen([sys.executable, "-m", "hydroarm.cli", "run", "paper-sim-sine", "--viz", "--fast",
+                             "--set", "duration=60", "--out", str(out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    ready = threading.Event()
+
+    def read():
+        for line in proc.stderr:
+            if line.startswith("live view"):
+                ready.set()
+
+    threading.Thread(target=read, daemon=True).start()
+    assert ready.wait(120), "no live view"
+    servers = [c for c in psutil.Process(proc.pid).children(recursive=True)
+               if "hydroarm.viz._server_main" in " ".join(c.cmdline())]
+    assert len(servers) == 1
+    proc.send_signal(signal.SIGTERM)
+    assert proc.wait(timeout=60) == 143
+    gone, alive = psutil.wait_procs(servers, timeout=10.0)
+    assert not alive
+    assert load_result(out).status == "interrupted"
