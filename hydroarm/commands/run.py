@@ -28,9 +28,10 @@ def add_parser(sub) -> None:
 
 
 def run(args) -> int:
-    from hydroarm.errors import SimulationDiverged
+    from hydroarm.errors import Interrupted, SimulationDiverged
     from hydroarm.sim import load_scenario, simulate
     from hydroarm.sim.metrics import window_label
+    from hydroarm.sim.result import clear_result
 
     ov = overrides_from(args)
     if args.controller:
@@ -42,19 +43,18 @@ def run(args) -> int:
 
         window = parse_window(args.check_accuracy, sc.duration)
     out = writable_dir(args.out or Path("out") / f"{sc.name}-{folder_name(sc.controller.name)}")
+    clear_result(out)  # an older result in the folder must not outlive a run stopped early
     try:
         res = simulate(sc, progress=not args.no_progress, viz=args.viz, realtime=args.realtime)
     except SimulationDiverged as exc:
-        res = getattr(exc, "result", None)
-        if res is not None:
-            res.save(out)
-        print(f"hydroarm run: error: {exc} (partial result saved to {out})", file=sys.stderr)
+        saved = _save_partial(getattr(exc, "result", None), out, args)
+        print(f"hydroarm run: error: {exc} ({saved})", file=sys.stderr)
         return 1
-    res.save(out)
-    if args.csv:
-        res.to_csv(out / "result.csv")
-    if args.mat:
-        res.to_mat(out / "result.mat")
+    except Interrupted as exc:
+        saved = _save_partial(exc.result, out, args)
+        print(f"hydroarm run: {exc} ({saved})", file=sys.stderr)
+        return 128 + int(exc.signum)
+    res.save(out, csv=args.csv, mat=args.mat)
     m = res.metrics()
     rm = ", ".join(f"{x:.3f}" for x in m["rmse_deg"])
     w = m["window"]
@@ -92,3 +92,19 @@ def _check_accuracy(sc, res, window, out) -> None:
     if acc["replay_mismatch_rad"] > 0.0:
         print(f"  note: the replay differs from the logged run by {acc['replay_mismatch_rad']:.3g} [rad]")
     (out / "accuracy.json").write_text(json.dumps(acc, indent=2) + "\n")
+
+
+def _save_partial(res, out: Path, args) -> str:
+    """Save the samples of a stopped run (a second Ctrl-C or SIGTERM cannot break off the save);
+    returns what was done, for the error line."""
+    import signal
+
+    if res is None:
+        return "nothing saved"
+    old = {sig: signal.signal(sig, signal.SIG_IGN) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        res.save(out, csv=args.csv, mat=args.mat)
+    finally:
+        for sig, handler in old.items():
+            signal.signal(sig, handler)
+    return f"partial result of {len(res)} samples, status {res.status}, saved to {out}"

@@ -432,6 +432,9 @@ def _validate_semantics(sc: Scenario) -> None:
         raise ScenarioError(f"controller.preset: unknown preset {sc.controller.preset!r}; "
                             f"valid: {', '.join(sorted(presets))}")
     _check_machines(sc)
+    from hydroarm.sim.result import check_memory
+
+    check_memory(sc)  # before anything allocates a sample per control period
     if sc.reference.type.startswith("task-") or sc.reference.type == "table":
         _check_task_reachable(sc)
     _check_limits(sc)

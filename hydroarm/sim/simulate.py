@@ -13,7 +13,19 @@ The log is one row per sample (:data:`hydroarm.sim.step.SIM_COLUMNS`); τ, x3, t
 torque of Eq. 2 and the end-effector positions are computed from the logged states after the
 loop, in compiled passes. A NaN, an infinite value or a state past
 its physical bound stops the run with :class:`~hydroarm.errors.SimulationDiverged`; the result
-up to then is kept (``result.status == "diverged"``) and attached to the exception.
+up to then is kept (``result.status == "diverged"``) and attached to the exception. Ctrl-C
+(KeyboardInterrupt) or SIGTERM (when the caller turned it into
+:class:`~hydroarm.errors.Interrupted`, as the CLI does) during the loop does the same: the samples
+before the stop are kept (``result.status == "interrupted"``) and attached to the
+:class:`~hydroarm.errors.Interrupted` raised.
+
+Before anything is allocated, the run's memory is estimated
+(:func:`~hydroarm.sim.result.log_bytes`: the log holds every series of
+:data:`~hydroarm.sim.result.SERIES` for every control sample, about 0.7 kB per sample) and a run
+that would not fit in the memory available is refused with a
+:class:`~hydroarm.errors.ScenarioError` giving the size. Progress goes to stderr: a tqdm bar on a
+terminal; elsewhere (a log file, a notebook) a start line with the simulated duration and a line
+every :data:`PROGRESS_INTERVAL` seconds of wall time.
 """
 
 from __future__ import annotations
@@ -24,14 +36,14 @@ import time
 import numpy as np
 
 from hydroarm import __version__
-from hydroarm.errors import ScenarioError, SimulationDiverged
+from hydroarm.errors import Interrupted, ScenarioError, SimulationDiverged, interrupt_handled
 from hydroarm.sensors import SensorModel
 from hydroarm.sim._rk4 import state_within
 from hydroarm.sim.machine import controller_machine, plant_machine, resolve_urdf, resolved_scenario
 from hydroarm.sim.metrics import run_facts
 from hydroarm.sim.plant import Plant
 from hydroarm.sim.reference import callable_name, check_within_limits, evaluate_callable, evaluate_reference
-from hydroarm.sim.result import Result
+from hydroarm.sim.result import Result, check_memory
 from hydroarm.sim.step import (
     SIM_COLUMNS,
     ControlStep,
@@ -51,6 +63,9 @@ __all__ = ["build_controller", "build_nominal", "build_plant", "check_period", "
 #: cracking pressure (or anything is NaN / inf).
 VELOCITY_BOUND_FACTOR = 3.0
 PRESSURE_BOUND_FACTOR = 10.0
+
+#: [s] of wall time between progress lines when stderr is not a terminal.
+PROGRESS_INTERVAL = 10.0
 
 
 def divergence_bounds(plant) -> tuple[np.ndarray, float]:
@@ -122,9 +137,37 @@ def check_period(controller, dt: float, what: str) -> None:
         raise ScenarioError(f"controller period dt = {cdt!r} [s] differs from {what} = {dt:g} [s]")
 
 
-def _progress(total: int, enabled: bool, desc: str):
-    if not enabled or not sys.stderr.isatty():
+class _LineProgress:
+    """Progress for a stderr that is not a terminal: a start line, then one line every
+    ``interval`` seconds of wall time (the clock is read once per 1000 samples)."""
+
+    def __init__(self, total: int, desc: str, dt: float, interval: float | None = None) -> None:
+        self.total, self.desc, self.dt = total, desc, dt
+        self.interval = PROGRESS_INTERVAL if interval is None else interval
+        self.n = 0
+        self.t0 = self.last = time.perf_counter()
+        print(f"{desc}: simulating {total * dt:g} [s] ({total} control samples) ...", file=sys.stderr, flush=True)
+
+    def update(self, k: int = 1) -> None:
+        self.n += k
+        if self.n % 1000 == 0:
+            now = time.perf_counter()
+            if now - self.last >= self.interval:
+                self.last = now
+                rate = self.n * self.dt / (now - self.t0)
+                left = (self.total - self.n) * self.dt / rate if rate > 0 else float("nan")
+                print(f"{self.desc}: {self.n * self.dt:g} of {self.total * self.dt:g} [s] simulated "
+                      f"({100 * self.n / self.total:.0f} %), about {left:.0f} [s] left", file=sys.stderr, flush=True)
+
+    def close(self) -> None:
+        pass
+
+
+def _progress(total: int, enabled: bool, desc: str, dt: float = 1.0):
+    if not enabled:
         return None
+    if not sys.stderr.isatty():
+        return _LineProgress(total, desc, dt)
     from tqdm import tqdm
 
     return tqdm(total=total, desc=desc, unit="sample", unit_scale=True, leave=False, mininterval=0.25)
@@ -152,6 +195,7 @@ def simulate(scenario, progress: bool = True, viz=False, controller=None, contro
     ctrl = controller if controller is not None else build_controller(sc, controller_name)
     check_period(ctrl, sc.dt_control, "the scenario's dt_control")
     sensors = SensorModel.from_scenario(sc)
+    check_memory(sc)
     N = sc.n_control
     t = np.arange(N) * sc.dt_control
     q_d, qd_d, qdd_d = _reference_samples(sc, t, plant.arm, reference)
@@ -180,7 +224,8 @@ def simulate(scenario, progress: bool = True, viz=False, controller=None, contro
     ctrl.reset()
     sensors.reset()
     view = _start_view(viz, arm, realtime)
-    bar = _progress(N, progress and sc.duration * 0.2 > 1.0, f"{sc.name} [{getattr(ctrl, 'name', 'controller')}]")
+    bar = _progress(N, progress and sc.duration * 0.2 > 1.0, f"{sc.name} [{getattr(ctrl, 'name', 'controller')}]",
+                    sc.dt_control)
     status, message, k_end = "completed", "", N
     wall0, cpu0 = time.perf_counter(), time.process_time()
     qd_measured = sensors.measures_velocity
@@ -211,6 +256,11 @@ def simulate(scenario, progress: bool = True, viz=False, controller=None, contro
                 bar.update(1)
     except SimulationDiverged as exc:
         status, message, k_end = "diverged", str(exc), k + 1
+    except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM raised as Interrupted: keep samples [0, k)
+        interrupt_handled()
+        signum = getattr(exc, "signum", 2)
+        status, k_end = "interrupted", k
+        message = f"{str(exc) or 'interrupted (SIGINT)'} at t = {k * sc.dt_control:.4f} [s]"
     finally:
         if bar is not None:
             bar.close()
@@ -231,6 +281,10 @@ def simulate(scenario, progress: bool = True, viz=False, controller=None, contro
             "hydroarm_version": __version__, "scenario": sc.name, "integration": plant.integration_stats(),
             **run_facts(arm, ctrl)}
     result = Result(series, resolved_scenario(sc).to_toml(), status, message, meta)
+    if status == "interrupted":
+        err = Interrupted(message, signum)
+        err.result = result
+        raise err
     if status != "completed":
         err = SimulationDiverged(message)
         err.result = result
