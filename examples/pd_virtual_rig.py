@@ -48,12 +48,18 @@ def main(argv=None) -> int:
     ap.add_argument("--scenario", default="paper-exp-sine-noload")
     ap.add_argument("--duration", type=float, default=3.0, help="trajectory [s] (after a 2 s approach)")
     ap.add_argument("--out", default=None, help="log folder (default out/rig/<time>-...)")
+    ap.add_argument("--max-missed-pct", type=float, default=None, metavar="PCT",
+                    help="share of missed deadlines [%%] past which the run ends degraded (default the rig "
+                         "file's safety.max_missed_deadlines_pct)")
     args = ap.parse_args(argv)
 
     proc, port = start_virtual_rig(args.scenario, args.duration + 30.0)
     try:
+        rig = {"udp.port": port}
+        if args.max_missed_pct is not None:
+            rig["safety.max_missed_deadlines_pct"] = args.max_missed_pct
         report = run_rig("virtual", args.scenario, JointPD(1e-3), duration=args.duration, out=args.out,
-                         rig_overrides={"udp.port": port})
+                         rig_overrides=rig)
     finally:
         proc.terminate()
         proc.communicate(timeout=15)

@@ -281,7 +281,7 @@ def test_compare_stops_promptly_and_runs_no_more_controllers(tmp_path):
     proc = _start(["compare", "paper-sim-sine", "--set", "duration=120", "--out", str(out), "--jobs", "2"],
                   start_new_session=True)
     _wait_for_line(proc.stdout, "running", timeout=60)
-    time.sleep(4.0)
+    time.sleep(10.0)  # the workers past loading their kernels (3–5 s on a loaded 2-core machine)
     os.killpg(proc.pid, signal.SIGINT)
     t0 = time.monotonic()
     _, err = proc.communicate(timeout=60)

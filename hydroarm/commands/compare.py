@@ -121,8 +121,9 @@ def run(args) -> int:
 
     names = [c.strip() for c in args.controllers.split(",") if c.strip()]
     if not names:
-        raise ScenarioError(f"--controllers: no controller named in {args.controllers!r}; valid: "
-                            f"{', '.join(control.controller_names())}, or module:Class")
+        raise ScenarioError(f"--controllers: no controller named in {args.controllers!r}; "
+                            f"e.g. --controllers bsmc,afbsmc (valid: {', '.join(control.controller_names())}, "
+                            "or module:Class)")
     twice = sorted({n for n in names if names.count(n) > 1})
     if twice:
         raise ScenarioError(f"--controllers: {', '.join(twice)} named more than once (each runs once, into its folder)")

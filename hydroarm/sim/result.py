@@ -177,15 +177,20 @@ class Result:
         return path
 
 
-#: float64 values held per control sample, beyond the log's series: the reference samples (t,
-#: q_d, q̇_d, q̈_d), the end-effector positions computed after the run (ee, ee_d) and the
-#: metrics' temporaries (e, |e| and a few 3-column reductions).
-_EXTRA_FLOATS = 10 + 6 + 12
+#: float64 values held per control sample, beyond the log's rows and the series copied out of
+#: them at the end: the sensor noise drawn for the run (12), the post-run τ, x3, load-torque
+#: terms (9), the reference samples and their read-only copies (t, q_d, q̇_d, q̈_d: 1 + 2 × 9), the
+#: end-effector positions (ee, ee_d) and the metrics' temporaries (e, |e| and a few 3-column
+#: reductions).
+_EXTRA_FLOATS = 12 + 9 + 19 + 6 + 12
 
 
 def log_bytes(n_samples: int) -> int:
-    """Bytes a run of ``n_samples`` control samples holds in memory at its peak (log + extras)."""
-    per = sum(max(c, 1) for c, _, _ in SERIES.values()) + _EXTRA_FLOATS
+    """Bytes a run of ``n_samples`` control samples holds in memory at its peak: the log's rows
+    (:data:`hydroarm.sim.step.SIM_COLUMNS`) and the series copied out of them, plus the extras."""
+    from hydroarm.sim.step import SIM_COLUMNS, Layout
+
+    per = 2 * Layout(SIM_COLUMNS).width + _EXTRA_FLOATS
     return int(n_samples) * per * 8
 
 

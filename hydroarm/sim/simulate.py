@@ -223,9 +223,6 @@ def simulate(scenario, progress: bool = True, viz=False, controller=None, contro
     next_pay = 1
     ctrl.reset()
     sensors.reset()
-    view = _start_view(viz, arm, realtime)
-    bar = _progress(N, progress and sc.duration * 0.2 > 1.0, f"{sc.name} [{getattr(ctrl, 'name', 'controller')}]",
-                    sc.dt_control)
     status, message, k_end = "completed", "", N
     wall0, cpu0 = time.perf_counter(), time.process_time()
     qd_measured = sensors.measures_velocity
@@ -236,7 +233,11 @@ def simulate(scenario, progress: bool = True, viz=False, controller=None, contro
     seen.flags.writeable = False  # the controller gets read-only views of the measurement rows
     next_change = pay_times[1][0] - 1e-12 if len(pay_times) > 1 else np.inf
     k = 0
-    try:
+    view = bar = None
+    try:  # (the view and the progress start inside: an interrupt from here on keeps the samples so far)
+        view = _start_view(viz, arm, realtime)
+        bar = _progress(N, progress and sc.duration * 0.2 > 1.0, f"{sc.name} [{getattr(ctrl, 'name', 'controller')}]",
+                        sc.dt_control)
         for k, tk in enumerate(t.tolist()):
             if tk >= next_change:
                 while next_pay < len(pay_times) and tk >= pay_times[next_pay][0] - 1e-12:

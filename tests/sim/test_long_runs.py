@@ -59,7 +59,7 @@ def test_memory_per_simulated_second_is_bounded_and_an_hour_fits():
     estimate = log_bytes(1000)  # 1 kHz
     assert 0.5 * estimate < per_second <= estimate, (per_second, estimate)
     hour = 3600 * per_second
-    assert hour < 2.5e9  # about 1.8 GB for an hour at 1 kHz
+    assert hour < 6.5e9  # about 5.5 GB for an hour at 1 kHz (rows and the series copied out of them)
     avail = _available_memory()
     assert avail is None or hour < 0.8 * avail
 

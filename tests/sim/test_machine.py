@@ -163,7 +163,7 @@ def test_saved_scenario_reruns_the_same_machines(tmp_path):
 def test_logged_load_torque_uses_the_controllers_hydraulics(rng):
     """d = M̂ q̈ + Ĉ q̇ + Ĝ − Ĵ_a x̂3 with the controller's hinge and areas: a controller whose
     cylinder is wider and whose hinge arm is longer logs d from its own Ĵ_a and Â1, Â2."""
-    from hydroarm.sim.simulate import _log_sample
+    from hydroarm.sim.step import plant_terms
 
     lo, hi = math.radians(10.0), math.radians(160.0)
     d0, stroke = _hinge(hi, 0.32, 0.08), _hinge(lo, 0.32, 0.08) - _hinge(hi, 0.32, 0.08)
@@ -172,21 +172,18 @@ def test_logged_load_torque_uses_the_controllers_hydraulics(rng):
         "controller.joint3.d0": d0, "controller.joint3.stroke": stroke})
     plant = build_plant(sc)
     nominal, acts = build_nominal(sc)
-    from hydroarm.sim.simulate import _compiled_body
-
-    body = _compiled_body(nominal)
-    log = {k: np.zeros((1, 3)) for k in ("q", "qd", "q_meas", "u", "tau", "x3", "tau_load")}
-    log["p"] = np.zeros((1, 6))
-    log["payload_kg"] = np.zeros(1)
-    for _ in range(20):
+    states = np.empty((20, 12))
+    for k in range(20):
         x = plant.initial_state(rng.uniform([-1.0, 0.0, 0.5], [1.0, 1.5, 2.5]), np.zeros(3))
         x[3:6] = rng.uniform(-1.0, 1.0, 3)
         x[6:12] += rng.uniform(-1e6, 1e6, 6)
-        _log_sample(log, 0, x, np.zeros(3), x[0:3], None, plant, nominal, 0.0, body, np.empty((3, 3)), acts)
+        states[k] = x
+    terms = plant_terms(plant, (nominal, acts), states, np.full(20, plant.arm.payload_kg))
+    for k, x in enumerate(states):
         qdd = plant.arm.forward_dynamics(x[0:3], x[3:6], plant.torques(x))
         _, ja = acts.actuator_positions(x[0:3])
         expected = nominal.inverse_dynamics(x[0:3], x[3:6], qdd) - ja * acts.actuator_forces(x[6:12])
-        np.testing.assert_allclose(log["tau_load"][0], expected, rtol=1e-8, atol=1e-6)
+        np.testing.assert_allclose(terms[k, 2], expected, rtol=1e-8, atol=1e-6)
         _, ja_plant = plant.actuators.actuator_positions(x[0:3])
         assert abs(ja[2] - ja_plant[2]) > 1e-4
 

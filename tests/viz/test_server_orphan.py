@@ -7,6 +7,7 @@ import signal
 import subprocess
 import sys
 import threading
+import time
 
 import psutil
 import pytest
@@ -85,6 +86,7 @@ def test_sigterm_to_run_viz_closes_the_server_and_keeps_the_partial_run(tmp_path
     servers = [c for c in psutil.Process(proc.pid).children(recursive=True)
                if "hydroarm.viz._server_main" in " ".join(c.cmdline())]
     assert len(servers) == 1
+    time.sleep(1.0)  # some samples simulated (the view starts before the first)
     proc.send_signal(signal.SIGTERM)
     assert proc.wait(timeout=60) == 143
     gone, alive = psutil.wait_procs(servers, timeout=10.0)
