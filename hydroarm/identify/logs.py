@@ -1,0 +1,99 @@
+"""What a log says was measured: the valve commands and the measured angles, velocities, pressures.
+
+A log is a result folder (:func:`hydroarm.load_result`); rig logs and simulated results share the
+format but not the meaning of every series:
+
+- a rig log has ``q_meas``, ``qd_meas`` and ``p`` as the controller read them (``q`` and ``qd``
+  are the same readings on a real bench);
+- a simulated result logs the true state (``q``, ``qd``, ``p``) and the measured angles
+  ``q_meas``. Its measured velocities and pressures are made again with the run's own sensor
+  model (:class:`hydroarm.sim.sensors.SensorModel`, same section and seed, fed the logged true
+  state), which reproduces the controller's readings sample for sample: the regenerated angles
+  must equal the logged ``q_meas`` exactly, else the log is refused.
+
+``u`` is the command that was applied, held over each control period (zero-order hold).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from hydroarm.errors import ScenarioError
+
+__all__ = ["MeasuredLog", "read_log"]
+
+
+@dataclass
+class MeasuredLog:
+    """One log's measured signals on the control grid (arrays of N samples)."""
+
+    name: str
+    t: np.ndarray  # (N,) [s]
+    u: np.ndarray  # (N, 3) [V] applied command, held over [t_k, t_k+1)
+    q: np.ndarray  # (N, 3) [rad] measured
+    qd: np.ndarray  # (N, 3) [rad/s] measured
+    p: np.ndarray  # (N, 6) [Pa] measured
+    payload_kg: np.ndarray  # (N,) [kg] the logged (declared) payload
+    dt_control: float  # [s]
+    dt_plant: float  # [s] the log's scenario's plant step
+    scenario: object  # the log's Scenario
+    source: str  # "rig" or "simulation"
+
+    def __len__(self) -> int:
+        return len(self.t)
+
+    @property
+    def pressures_measured(self) -> bool:
+        """False when every chamber reads one constant (a bench without pressure transducers)."""
+        return bool(np.ptp(self.p, axis=0).max() > 0.0)
+
+
+def _regenerate(sc, q, qd, p, q_meas, where: str):
+    from hydroarm.sim.sensors import SensorModel
+
+    sensors = SensorModel(sc.sensors, sc.dt_control, sc.seed)
+    sensors.reset(q[0])
+    n = len(q)
+    qm, vm, pm = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 6))
+    for k in range(n):
+        qm[k], vm[k], pm[k] = sensors.measure(q[k], qd[k], p[k])
+    if not np.array_equal(qm, q_meas):
+        k = int(np.nonzero(np.any(qm != q_meas, axis=1))[0][0])
+        raise ScenarioError(f"{where}: the run's sensor model does not reproduce its logged q_meas (first at sample "
+                            f"{k}); this simulated result cannot give its measured velocities and pressures")
+    return qm, vm, pm
+
+
+def read_log(directory: str | Path) -> MeasuredLog:
+    """The :class:`MeasuredLog` of a result folder (module docstring)."""
+    from hydroarm.sim.result import load_result
+
+    d = Path(directory)
+    r = load_result(d)
+    s = r.series
+    for key in ("t", "u", "q", "p"):
+        if key not in s:
+            raise ScenarioError(f"{str(d)!r}: the log has no {key!r} series")
+    n = len(s["t"])
+    if n < 3:
+        raise ScenarioError(f"{str(d)!r}: the log has {n} samples; identification needs a recorded run")
+    sc = r.scenario
+    t = np.asarray(s["t"], float)
+    if "qd_meas" in s:
+        source = "rig"
+        q = np.asarray(s.get("q_meas", s["q"]), float)
+        qd = np.asarray(s["qd_meas"], float)
+        p = np.asarray(s["p"], float)
+    else:
+        source = "simulation"
+        q, qd, p = _regenerate(sc, s["q"], s["qd"], s["p"], s["q_meas"], str(d))
+    steps = np.diff(t)
+    dt = float(np.median(steps))
+    if not np.allclose(steps, dt, rtol=1e-6, atol=1e-9):
+        raise ScenarioError(f"{str(d)!r}: samples are not evenly spaced (median {dt:g} [s]); identification "
+                            f"replays a fixed control period")
+    pay = np.asarray(s.get("payload_kg", np.zeros(n)), float)
+    return MeasuredLog(d.name or str(d), t, np.asarray(s["u"], float), q, qd, p, pay, dt, sc.dt_plant, sc, source)
