@@ -34,7 +34,8 @@ import numpy as np
 from hydroarm.errors import ScenarioError
 from hydroarm.identify.params import ParamSpec, apply_params
 
-__all__ = ["DEFAULT_SCALES", "SIGNALS", "FitResult", "Replay", "SignalErrors", "identify", "prediction_errors"]
+__all__ = ["DEFAULT_SCALES", "SIGNALS", "FitResult", "Replay", "SignalErrors", "identify", "prediction_errors",
+           "validate"]
 
 #: Signal name -> (state columns, unit, per-joint labels).
 SIGNALS = {
@@ -234,7 +235,8 @@ class FitResult:
             "parameters": [
                 {"name": s.name, "unit": s.unit, "nominal": s.nominal, "fitted": float(v), "ratio": float(v / s.ref)
                  if s.nominal else None, "ci95": float(c), "ci95_sensor": float(cs), "relative_ci95": float(r),
-                 "bounds": [s.lower, s.upper], "at_bound": bool(b), "identifiable": s.name not in self.poorly_identifiable}
+                 "bounds": [s.lower, s.upper], "at_bound": bool(b),
+                 "identifiable": s.name not in self.poorly_identifiable}
                 for s, v, c, cs, r, b in zip(self.specs, self.values, self.ci95, self.ci95_sensor, rel, self.at_bound,
                                              strict=True)],
             "correlation": self.correlation.tolist(),
@@ -314,3 +316,17 @@ def prediction_errors(logs, arm, hydraulics, payload_kg=None, *, signals=("q", "
     specs = [] if payload_kg is None else [ParamSpec("payload_kg", "kg", payload_kg, 1.0, 0.0, math.inf)]
     rp = Replay(logs, arm, hydraulics, specs, signals, None, segment_s, dt_plant, smooth, joint_friction)
     return rp.signal_errors([] if payload_kg is None else [payload_kg])
+
+
+def validate(fit: FitResult, logs, arm, nominal_hydraulics, *, signals=None, segment_s: float | None = None,
+             dt_plant: float | None = None, smooth: int | None = None, joint_friction=(0.0, 0.0, 0.0)) -> dict:
+    """Held-out check: the RMS prediction error per signal on ``logs`` (not used in the fit) of
+    the nominal machine and of the fitted one (with its payload, if the payload was fitted), as
+    ``{"logs", "nominal", "fitted"}`` of :meth:`SignalErrors.to_dict`. Segments, signals and
+    smoothing default to the fit's."""
+    ex = fit.extra
+    kw = dict(signals=tuple(signals or ex["signals"]), segment_s=segment_s or ex["segment_s"], dt_plant=dt_plant,
+              smooth=ex["smooth"] if smooth is None else smooth, joint_friction=joint_friction)
+    nominal = prediction_errors(logs, arm, nominal_hydraulics, None, **kw)
+    fitted = prediction_errors(logs, arm, fit.hydraulics, fit.payload_kg, **kw)
+    return {"logs": [lg.name for lg in logs], "nominal": nominal.to_dict(), "fitted": fitted.to_dict()}

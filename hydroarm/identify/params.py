@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 from hydroarm.errors import ScenarioError
 
-__all__ = ["FITTABLE", "ParamSpec", "apply_params", "parse_params"]
+__all__ = ["FITTABLE", "ParamSpec", "apply_params", "expand_names", "parse_params"]
 
 #: Per-joint fields of the hydraulics file that can be fitted, with their units (rotary, cylinder).
 FITTABLE = {
@@ -76,6 +76,16 @@ def _expand(token: str) -> list[str]:
                         f"{known} (jointN: joint1, joint2, joint3; no joint: all three)")
 
 
+def expand_names(text: str | list[str]) -> list[str]:
+    """Full parameter names of a comma-separated ``--params`` text (groups expanded, no repeats)."""
+    tokens = text.split(",") if isinstance(text, str) else list(text)
+    names: list[str] = []
+    for tok in tokens:
+        if tok.strip():
+            names += [n for n in _expand(tok) if n not in names]
+    return names
+
+
 def _value(h, name: str) -> float:
     section, _, fld = name.partition(".")
     return float(getattr(getattr(h, section), fld))
@@ -95,14 +105,7 @@ def parse_params(text: str | list[str], hydraulics, payload_kg: float, bounds: d
     docstring), nominal values from ``hydraulics`` (a :class:`Hydraulics`) and ``payload_kg``.
 
     ``bounds`` maps a full name to (lower, upper) in physical units, replacing the defaults."""
-    tokens = text.split(",") if isinstance(text, str) else list(text)
-    names: list[str] = []
-    for tok in tokens:
-        if not tok.strip():
-            continue
-        for n in _expand(tok):
-            if n not in names:
-                names.append(n)
+    names = expand_names(text)
     if not names:
         raise ScenarioError("--params: name at least one parameter, e.g. --params joint3.flow_gain,bulk_modulus")
     specs = []
