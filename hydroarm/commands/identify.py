@@ -26,6 +26,8 @@ def add_parser(sub) -> None:
     p.add_argument("--hydraulics", metavar="FILE",
                    help="the nominal machine the fit starts from (default: the first log's controller machine)")
     p.add_argument("--urdf", metavar="PATH", help="the arm (default: the first log's controller URDF)")
+    p.add_argument("--payload-kg", type=float, default=None, metavar="KG",
+                   help="payload_kg's starting value [kg] (default: the first log's declared payload)")
     p.add_argument("--signals", default="q,qd,p", help="signals compared: q, qd, p (default q,qd,p)")
     p.add_argument("--segment", type=positive_float_arg, default=0.25, metavar="S",
                    help="multiple-shooting segment length [s] (default 0.25)")
@@ -119,7 +121,10 @@ def run(args) -> int:
         if len(names) != 1:
             raise ScenarioError(f"--bounds {k}: name one parameter (e.g. joint3.flow_gain), not a group")
         canon[names[0]] = v
-    specs = parse_params(args.params, nominal, float(logs[0].payload_kg[0]), canon)
+    if args.payload_kg is not None and not 0.0 <= args.payload_kg < float("inf"):
+        raise ScenarioError(f"--payload-kg: expected a finite mass >= 0 [kg], got {args.payload_kg:g}")
+    start_kg = float(logs[0].payload_kg[0]) if args.payload_kg is None else args.payload_kg
+    specs = parse_params(args.params, nominal, start_kg, canon)
     print(f"identify: {len(specs)} parameters from {len(logs)} log(s), nominal: {source}", file=sys.stderr)
     fit = identify(logs, arm, nominal, specs, signals=signals, scales=_scales(args.scale), segment_s=args.segment,
                    dt_plant=args.dt_plant, smooth=args.smooth, ci_threshold=args.ci_threshold,
