@@ -41,6 +41,7 @@ class MeasuredLog:
     dt_plant: float  # [s] the log's scenario's plant step
     scenario: object  # the log's Scenario
     source: str  # "rig" or "simulation"
+    path: str = ""  # the result folder
 
     def __len__(self) -> int:
         return len(self.t)
@@ -96,4 +97,5 @@ def read_log(directory: str | Path) -> MeasuredLog:
         raise ScenarioError(f"{str(d)!r}: samples are not evenly spaced (median {dt:g} [s]); identification "
                             f"replays a fixed control period")
     pay = np.asarray(s.get("payload_kg", np.zeros(n)), float)
-    return MeasuredLog(d.name or str(d), t, np.asarray(s["u"], float), q, qd, p, pay, dt, sc.dt_plant, sc, source)
+    return MeasuredLog(d.name or str(d), t, np.asarray(s["u"], float), q, qd, p, pay, dt, sc.dt_plant, sc, source,
+                       str(d))
