@@ -13,10 +13,12 @@ error rather than as a lost trajectory.
 :func:`identify` minimises the sum of squares with :func:`scipy.optimize.least_squares` (trust
 region reflective, bounds, a finite-difference Jacobian) over z = p / p_ref
 (:mod:`hydroarm.identify.params`). At the solution, with J the Jacobian of the scaled residual r
-(m samples, n parameters) and s² = |r|² / (m − n), the covariance of z is s² (JᵀJ)⁻¹ (from J's
-SVD), the 95 % half-width of a parameter 1.96 √cov_ii p_ref, and the correlation cov_ij /
-√(cov_ii cov_jj). The residual of a short replay is correlated in time, so these intervals are
-a lower bound on the real uncertainty; they rank parameters reliably. A parameter is reported
+(m samples, n parameters), A = JᵀJ (inverted through J's SVD) and the correlation cov_ij /
+√(cov_ii cov_jj) of A⁻¹: the residual of one segment is correlated in time (it all follows from
+one noisy start state), the segments are independent of each other, so the interval is the
+cluster-robust (sandwich) one, cov = A⁻¹ (Σ_segments J_sᵀ r_s r_sᵀ J_s) A⁻¹ · G/(G − 1), not
+the white-noise s² A⁻¹ (which was several times too narrow on noisy logs); the 95 % half-width
+of a parameter is 1.96 √cov_ii p_ref. A parameter is reported
 poorly identifiable from the log when its relative half-width exceeds ``ci_threshold`` either at
 the fit's own residual level or at one scale unit of residual (what the sensors alone would
 give: this catches a parameter the log does not excite even when the model fits perfectly), or
@@ -25,6 +27,7 @@ when it ends on a bound.
 
 from __future__ import annotations
 
+import itertools
 import math
 import time
 from dataclasses import dataclass, field
@@ -46,6 +49,9 @@ SIGNALS = {
 #: One residual unit per signal: an encoder count (X4, 5000 pulses/rev: 0.31 mrad) on angles, the
 #: default velocity sensor noise on velocities, the default transducer noise on pressures.
 DEFAULT_SCALES = {"q": 2 * math.pi / 20000, "qd": 1e-3, "p": 2e4}
+#: The velocity unit of a log whose velocity is estimated from the angles (logs.angle_derivative):
+#: about the estimate's noise from one encoder count over its window.
+ESTIMATED_VELOCITY_SCALE = 1e-2
 Z_95 = 1.959963984540054
 
 
@@ -83,8 +89,13 @@ class Replay:
         self.scales = dict(DEFAULT_SCALES, **(scales or {}))
         self.joint_friction = tuple(joint_friction)
         self.cols = np.concatenate([np.arange(12)[SIGNALS[s][0]] for s in self.signals])
-        self.w = np.concatenate([np.full(len(np.arange(12)[SIGNALS[s][0]]), 1.0 / self.scales[s])
-                                 for s in self.signals])
+        self.weights = []  # per log: 1 / scale of each compared column
+        for lg in self.logs:
+            sc = dict(self.scales)
+            if lg.velocity_source != "sensor" and "qd" not in (scales or {}):
+                sc["qd"] = ESTIMATED_VELOCITY_SCALE
+            self.weights.append(np.concatenate([np.full(len(np.arange(12)[SIGNALS[s][0]]), 1.0 / sc[s])
+                                                for s in self.signals]))
         self.segments = []  # (log index, k0, L)
         self.starts = []  # measured start states (12,)
         self.targets = []  # (L, 12) measured states at k0+1 .. k0+L
@@ -138,16 +149,25 @@ class Replay:
                 x[12:15] = lg.u[max(k0 - 1, 0)]
             kg = lg.payload_kg[k0] if payload is None else payload
             plant.set_payload(kg)
-            states = np.full((L, 12), np.nan)
-            u = lg.u
-            for j in range(L):
-                if payload is None and lg.payload_kg[k0 + j] != kg:
-                    kg = lg.payload_kg[k0 + j]
-                    plant.set_payload(kg)
-                plant.step(x, u[k0 + j], dt, sub)
-                if not np.isfinite(x[:12]).all():
-                    break
-                states[j] = x[:12]
+            states = np.empty((L, plant.n))
+            u = lg.u[k0:k0 + L]
+            step = plant.step
+            pay = lg.payload_kg[k0:k0 + L]
+            if payload is None and np.ptp(pay) > 0.0:  # a payload change inside the segment
+                for j in range(L):
+                    if pay[j] != kg:
+                        kg = pay[j]
+                        plant.set_payload(kg)
+                    step(x, u[j], dt, sub)
+                    states[j] = x
+            else:
+                for j in range(L):
+                    step(x, u[j], dt, sub)
+                    states[j] = x
+            states = states[:, :12]
+            bad = ~np.isfinite(states).all(axis=1)
+            if bad.any():  # NaN propagates: every later sample is lost too
+                states[np.argmax(bad):] = np.nan
             out.append(states)
         self.evaluations += 1
         self.replay_s += time.perf_counter() - t0
@@ -160,8 +180,8 @@ class Replay:
         """The scaled residual vector (module docstring) for values in physical units."""
         sims = self.simulate(values)
         parts = []
-        for sim, tgt in zip(sims, self.targets, strict=True):
-            r = (sim[:, self.cols] - tgt[:, self.cols]) * self.w
+        for (i, _, _), sim, tgt in zip(self.segments, sims, self.targets, strict=True):
+            r = (sim[:, self.cols] - tgt[:, self.cols]) * self.weights[i]
             parts.append(np.where(np.isfinite(r), r, self.LOST).ravel())
         return np.concatenate(parts)
 
@@ -251,29 +271,46 @@ class FitResult:
         }
 
 
-def _statistics(J: np.ndarray, r: np.ndarray, refs: np.ndarray):
+def _statistics(J: np.ndarray, r: np.ndarray, refs: np.ndarray, blocks=None):
+    """(ci_fit, ci_sensor, correlation, singular values, residual σ) of a least-squares solution.
+
+    ``blocks``: sizes of consecutive residual groups that are correlated inside and independent
+    of each other (the segments). Then ci_fit is the cluster-robust (sandwich) interval
+    A⁻¹ (Σ_g J_gᵀ r_g r_gᵀ J_g) A⁻¹ · G/(G − 1) with A = JᵀJ; without, the classical s² A⁻¹."""
     m, n = J.shape
     dof = max(m - n, 1)
     s2 = float(r @ r) / dof
     _, S, Vt = np.linalg.svd(J, full_matrices=False)
     tiny = S <= S[0] * 1e-12 if S[0] > 0 else np.ones_like(S, bool)
-    inv = np.where(tiny, np.inf, 1.0 / np.where(tiny, 1.0, S) ** 2)
-    with np.errstate(invalid="ignore"):
-        cov_unit = (Vt.T * inv) @ Vt  # (JᵀJ)⁻¹, inf along unresolved directions
-        var_unit = np.array([np.sum(Vt[:, i] ** 2 * inv) for i in range(n)])
-    sd_unit = np.sqrt(var_unit)
+    inv = np.where(tiny, 0.0, 1.0 / np.where(tiny, 1.0, S) ** 2)
+    cov_unit = (Vt.T * inv) @ Vt  # (JᵀJ)⁻¹ on the resolved directions
+    # a parameter with a component along a direction J does not resolve has no finite interval
+    unresolved = (np.abs(Vt[tiny]) > 1e-9).any(axis=0) if tiny.any() else np.zeros(n, bool)
+    if blocks is None:
+        cov_fit = s2 * cov_unit
+    else:
+        edges = np.concatenate([[0], np.cumsum(blocks)])
+        g = np.array([J[a:b].T @ r[a:b] for a, b in itertools.pairwise(edges)])  # (G, n) scores
+        G = len(g)
+        cov_fit = cov_unit @ (g.T @ g) @ cov_unit * (G / max(G - 1, 1))
+    var_fit = np.where(unresolved, np.inf, np.diag(cov_fit))
+    var_unit = np.where(unresolved, np.inf, np.diag(cov_unit))
+    d = np.sqrt(np.diag(cov_unit))
     with np.errstate(invalid="ignore", divide="ignore"):
-        corr = cov_unit / np.outer(sd_unit, sd_unit)
+        corr = cov_unit / np.outer(d, d)
+    corr[unresolved, :] = np.nan
+    corr[:, unresolved] = np.nan
     corr = np.where(np.isfinite(corr), corr, np.nan)
     np.fill_diagonal(corr, 1.0)
-    ci_fit = Z_95 * math.sqrt(s2) * sd_unit * refs
-    ci_sensor = Z_95 * sd_unit * refs
+    ci_fit = Z_95 * np.sqrt(var_fit) * refs
+    ci_sensor = Z_95 * np.sqrt(var_unit) * refs
     return ci_fit, ci_sensor, corr, S, math.sqrt(s2)
 
 
 def identify(logs, arm, hydraulics, specs: list[ParamSpec], *, signals=("q", "qd", "p"), scales=None,
              segment_s: float = 0.25, dt_plant: float | None = None, smooth: int = 9, ci_threshold: float = 0.1,
-             max_nfev: int | None = None, joint_friction=(0.0, 0.0, 0.0), verbose: int = 0) -> FitResult:
+             max_nfev: int | None = None, joint_friction=(0.0, 0.0, 0.0), verbose: int = 0,
+             x_scale=1.0) -> FitResult:
     """Fit ``specs`` to ``logs`` (a list of :class:`~hydroarm.identify.logs.MeasuredLog`) starting
     from ``hydraulics`` (the nominal machine) on ``arm``; see the module docstring."""
     from scipy.optimize import least_squares
@@ -286,10 +323,11 @@ def identify(logs, arm, hydraulics, specs: list[ParamSpec], *, signals=("q", "qd
     z0 = np.clip(np.array([s.nominal for s in specs]) / refs, lo, hi)
     nominal_errors = rp.signal_errors(z0 * refs)
     sol = least_squares(lambda z: rp.residuals(z * refs), z0, bounds=(lo, hi), method="trf", jac="2-point",
-                        diff_step=1e-4, x_scale=1.0, xtol=1e-10, ftol=1e-10, gtol=1e-10,
+                        diff_step=1e-4, x_scale=x_scale, xtol=1e-6, ftol=1e-6, gtol=1e-8,
                         max_nfev=max_nfev or 60 * (len(specs) + 1), verbose=verbose)
     values = sol.x * refs
-    ci_fit, ci_sensor, corr, S, sigma = _statistics(sol.jac, sol.fun, refs)
+    blocks = [L * len(rp.cols) for _, _, L in rp.segments]
+    ci_fit, ci_sensor, corr, S, sigma = _statistics(np.asarray(sol.jac), sol.fun, refs, blocks)
     span = hi - lo
     at_bound = (sol.x - lo <= 1e-6 * span) | (hi - sol.x <= 1e-6 * span)
     fitted_errors = rp.signal_errors(values)

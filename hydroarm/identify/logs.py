@@ -11,6 +11,12 @@ format but not the meaning of every series:
   state), which reproduces the controller's readings sample for sample: the regenerated angles
   must equal the logged ``q_meas`` exactly, else the log is refused.
 
+Where the velocity was not measured by a sensor but estimated from the encoder angles (every rig
+log: the bench has no velocity sensor; a simulated run with ``sensors.velocity =
+"filtered-difference"``), the logged estimate lags the motion by its low-pass filter. Such a log's
+velocity is taken instead as the derivative of a centred quadratic Savitzky–Golay fit of the
+measured angles over :data:`VELOCITY_WINDOW` samples: no lag, and the encoder's counts averaged.
+
 ``u`` is the command that was applied, held over each control period (zero-order hold).
 """
 
@@ -23,7 +29,9 @@ import numpy as np
 
 from hydroarm.errors import ScenarioError
 
-__all__ = ["MeasuredLog", "read_log"]
+__all__ = ["VELOCITY_WINDOW", "MeasuredLog", "angle_derivative", "read_log"]
+
+VELOCITY_WINDOW = 15  # [samples] centred window of the velocity estimated from the angles
 
 
 @dataclass
@@ -42,6 +50,7 @@ class MeasuredLog:
     scenario: object  # the log's Scenario
     source: str  # "rig" or "simulation"
     path: str = ""  # the result folder
+    velocity_source: str = "sensor"  # "sensor", or "angles" (estimated here from q)
 
     def __len__(self) -> int:
         return len(self.t)
@@ -66,6 +75,13 @@ def _regenerate(sc, q, qd, p, q_meas, where: str):
         raise ScenarioError(f"{where}: the run's sensor model does not reproduce its logged q_meas (first at sample "
                             f"{k}); this simulated result cannot give its measured velocities and pressures")
     return qm, vm, pm
+
+
+def angle_derivative(q: np.ndarray, dt: float, window: int = VELOCITY_WINDOW) -> np.ndarray:
+    """dq/dt [rad/s] from sampled angles: centred quadratic Savitzky–Golay derivative."""
+    from scipy.signal import savgol_filter
+
+    return savgol_filter(q, window, 2, deriv=1, delta=dt, axis=0, mode="interp")
 
 
 def read_log(directory: str | Path) -> MeasuredLog:
@@ -97,5 +113,10 @@ def read_log(directory: str | Path) -> MeasuredLog:
         raise ScenarioError(f"{str(d)!r}: samples are not evenly spaced (median {dt:g} [s]); identification "
                             f"replays a fixed control period")
     pay = np.asarray(s.get("payload_kg", np.zeros(n)), float)
+    velocity = "angles" if source == "rig" or sc.sensors.velocity != "measured" else "sensor"
+    if velocity == "angles":
+        if n < VELOCITY_WINDOW:
+            raise ScenarioError(f"{str(d)!r}: {n} samples; the velocity estimate needs {VELOCITY_WINDOW}")
+        qd = angle_derivative(q, dt)
     return MeasuredLog(d.name or str(d), t, np.asarray(s["u"], float), q, qd, p, pay, dt, sc.dt_plant, sc, source,
-                       str(d))
+                       str(d), velocity)

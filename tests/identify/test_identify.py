@@ -133,21 +133,35 @@ def test_replay_at_the_default_step_matches_the_simulator(noise_free_log, tmp_pa
 
 
 def test_statistics_against_a_direct_inverse(rng):
-    """CI and correlation from the SVD match (JᵀJ)⁻¹ computed directly on a random problem."""
+    """Intervals and correlation from the SVD match (JᵀJ)⁻¹ computed directly on a random problem:
+    the classical s² (JᵀJ)⁻¹ without blocks, the sandwich over blocks with them."""
     m, n = 400, 4
     J = rng.normal(size=(m, n)) * np.array([1.0, 30.0, 0.2, 5.0])
     J[:, 3] += 0.8 * J[:, 0] * 5.0  # correlated columns
     r = rng.normal(size=m) * 0.7
     refs = np.array([2.0, 1e-8, 5.0, 1e9])
     ci, ci_sensor, corr, S, sigma = _statistics(J, r, refs)
-    cov = np.linalg.inv(J.T @ J) * (r @ r) / (m - n)
+    a_inv = np.linalg.inv(J.T @ J)
+    cov = a_inv * (r @ r) / (m - n)
     np.testing.assert_allclose(ci, 1.959963984540054 * np.sqrt(np.diag(cov)) * refs, rtol=1e-9)
     np.testing.assert_allclose(corr, cov / np.sqrt(np.outer(np.diag(cov), np.diag(cov))), atol=1e-12)
     np.testing.assert_allclose(ci_sensor, ci / sigma, rtol=1e-9)
     np.testing.assert_allclose(S, np.linalg.svd(J, compute_uv=False), rtol=1e-12)
-    J[:, 2] = 0.0  # a parameter the data does not see: an infinite interval
-    ci, _, _, _, _ = _statistics(J, r, refs)
-    assert math.isinf(ci[2]) and np.isfinite(ci[[0, 1, 3]]).all()
+    blocks = [50, 70, 30, 100, 150]
+    ci_b, ci_sensor_b, _, _, _ = _statistics(J, r, refs, blocks)
+    meat = np.zeros((n, n))
+    start = 0
+    for b in blocks:
+        score = J[start:start + b].T @ r[start:start + b]
+        meat += np.outer(score, score)
+        start += b
+    sandwich = a_inv @ meat @ a_inv * len(blocks) / (len(blocks) - 1)
+    np.testing.assert_allclose(ci_b, 1.959963984540054 * np.sqrt(np.diag(sandwich)) * refs, rtol=1e-9)
+    np.testing.assert_allclose(ci_sensor_b, ci_sensor, rtol=1e-12)
+    J[:, 2] = 0.0  # a parameter the data does not see: an infinite interval, the others finite
+    for b in (None, blocks):
+        ci, ci_sensor, _, _, _ = _statistics(J, r, refs, b)
+        assert math.isinf(ci[2]) and math.isinf(ci_sensor[2]) and np.isfinite(ci[[0, 1, 3]]).all()
 
 
 def test_fitted_file_is_a_hydraulics_file_a_scenario_can_name(noisy_fit, tmp_path):
