@@ -31,6 +31,8 @@ def add_parser(sub) -> None:
     p.add_argument("--signals", default="q,qd,p", help="signals compared: q, qd, p (default q,qd,p)")
     p.add_argument("--segment", type=positive_float_arg, default=0.25, metavar="S",
                    help="multiple-shooting segment length [s] (default 0.25)")
+    p.add_argument("--warm-segment", type=float, default=None, metavar="S",
+                   help="first-stage segment length [s] (default: --segment / 5; 0: a single stage)")
     p.add_argument("--dt-plant", type=positive_float_arg, default=None, metavar="S",
                    help="replay RK4 step [s] (default: half the control period)")
     p.add_argument("--smooth", type=int, default=9, metavar="N",
@@ -89,6 +91,15 @@ def _scales(items) -> dict:
     return out
 
 
+def _warm(args):
+    w = args.warm_segment
+    if w is None:
+        return -1.0  # the default fraction of --segment
+    if not (0.0 <= w < float("inf")):
+        raise ScenarioError(f"--warm-segment: expected a duration >= 0 [s], got {w:g}")
+    return None if w == 0.0 else w
+
+
 def run(args) -> int:
     from hydroarm.actuators.hydraulics import load_hydraulics
     from hydroarm.arm import load_arm
@@ -128,7 +139,7 @@ def run(args) -> int:
     print(f"identify: {len(specs)} parameters from {len(logs)} log(s), nominal: {source}", file=sys.stderr)
     fit = identify(logs, arm, nominal, specs, signals=signals, scales=_scales(args.scale), segment_s=args.segment,
                    dt_plant=args.dt_plant, smooth=args.smooth, ci_threshold=args.ci_threshold,
-                   max_nfev=args.max_nfev)
+                   max_nfev=args.max_nfev, warm_segment_s=_warm(args))
     validation = validate(fit, held, arm, nominal, dt_plant=args.dt_plant) if held else None
     out = writable_dir(args.out or Path("out") / "identify" / Path(args.logs[0]).resolve().name)
     paths = write_report(fit, out, validation, header=[f"nominal machine: {source}", f"arm: {urdf}"])

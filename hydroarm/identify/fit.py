@@ -12,7 +12,12 @@ error rather than as a lost trajectory.
 
 :func:`identify` minimises the sum of squares with :func:`scipy.optimize.least_squares` (trust
 region reflective, bounds, a finite-difference Jacobian) over z = p / p_ref
-(:mod:`hydroarm.identify.params`). At the solution, with J the Jacobian of the scaled residual r
+(:mod:`hydroarm.identify.params`), in two stages: first on segments five times shorter, whose
+residual is nearly linear in the parameters (a short replay has no time to turn a wrong value
+into a different trajectory), then on the full segments from there. From the nominal machine a
+single stage on 0.25 s segments could settle in a wrong valley (a 7 kg payload taken for a stiffer
+oil, β × 2.3); the short first stage finds the right one in about as many steps as one stage
+takes to refine it. At the solution, with J the Jacobian of the scaled residual r
 (m samples, n parameters), A = JᵀJ (inverted through J's SVD) and the correlation cov_ij /
 √(cov_ii cov_jj) of A⁻¹: the residual of one segment is correlated in time (it all follows from
 one noisy start state), the segments are independent of each other, so the interval is the
@@ -53,6 +58,9 @@ DEFAULT_SCALES = {"q": 2 * math.pi / 20000, "qd": 1e-3, "p": 2e4}
 #: about the estimate's noise from one encoder count over its window.
 ESTIMATED_VELOCITY_SCALE = 1e-2
 Z_95 = 1.959963984540054
+#: The first stage's segments are this many times shorter than the final ones (module docstring).
+WARM_FRACTION = 5.0
+WARM_MIN_SAMPLES = 10  # a first stage with shorter segments than this is skipped
 
 
 def _smooth(x: np.ndarray, window: int) -> np.ndarray:
@@ -310,22 +318,41 @@ def _statistics(J: np.ndarray, r: np.ndarray, refs: np.ndarray, blocks=None):
 def identify(logs, arm, hydraulics, specs: list[ParamSpec], *, signals=("q", "qd", "p"), scales=None,
              segment_s: float = 0.25, dt_plant: float | None = None, smooth: int = 9, ci_threshold: float = 0.1,
              max_nfev: int | None = None, joint_friction=(0.0, 0.0, 0.0), verbose: int = 0,
-             x_scale=1.0) -> FitResult:
+             x_scale=1.0, warm_segment_s: float | None = -1.0) -> FitResult:
     """Fit ``specs`` to ``logs`` (a list of :class:`~hydroarm.identify.logs.MeasuredLog`) starting
-    from ``hydraulics`` (the nominal machine) on ``arm``; see the module docstring."""
+    from ``hydraulics`` (the nominal machine) on ``arm``; see the module docstring.
+
+    ``warm_segment_s``: the length of the first stage's segments (default ``segment_s`` / 5; None:
+    one stage)."""
     from scipy.optimize import least_squares
 
+    if warm_segment_s is not None and warm_segment_s < 0.0:
+        warm_segment_s = segment_s / WARM_FRACTION
     t0 = time.perf_counter()
-    rp = Replay(logs, arm, hydraulics, specs, signals, scales, segment_s, dt_plant, smooth, joint_friction)
     refs = np.array([s.ref for s in specs])
     lo = np.array([s.z_bounds()[0] for s in specs])
     hi = np.array([s.z_bounds()[1] for s in specs])
-    z0 = np.clip(np.array([s.nominal for s in specs]) / refs, lo, hi)
-    nominal_errors = rp.signal_errors(z0 * refs)
-    sol = least_squares(lambda z: rp.residuals(z * refs), z0, bounds=(lo, hi), method="trf", jac="2-point",
-                        diff_step=1e-4, x_scale=x_scale, xtol=1e-6, ftol=1e-6, gtol=1e-8,
-                        max_nfev=max_nfev or 60 * (len(specs) + 1), verbose=verbose)
-    values = sol.x * refs
+    z = np.clip(np.array([s.nominal for s in specs]) / refs, lo, hi)
+    rp = Replay(logs, arm, hydraulics, specs, signals, scales, segment_s, dt_plant, smooth, joint_friction)
+    nominal_errors = rp.signal_errors(z * refs)
+    nfev = evaluations = 0
+    replay_s = 0.0
+    stages = [segment_s]
+    shortest = min(lg.dt_control for lg in logs)
+    if warm_segment_s is not None and WARM_MIN_SAMPLES * shortest <= warm_segment_s < segment_s:
+        stages.insert(0, warm_segment_s)
+    for seg in stages:
+        stage = rp if seg == segment_s else Replay(logs, arm, hydraulics, specs, signals, scales, seg, dt_plant,
+                                                   smooth, joint_friction)
+        sol = least_squares(lambda zz, st=stage: st.residuals(zz * refs), z, bounds=(lo, hi), method="trf",
+                            jac="2-point", diff_step=1e-4, x_scale=x_scale, xtol=1e-6, ftol=1e-6, gtol=1e-8,
+                            max_nfev=max_nfev or 60 * (len(specs) + 1), verbose=verbose)
+        z = sol.x
+        nfev += int(sol.nfev)
+        if stage is not rp:
+            evaluations += stage.evaluations
+            replay_s += stage.replay_s
+    values = z * refs
     blocks = [L * len(rp.cols) for _, _, L in rp.segments]
     ci_fit, ci_sensor, corr, S, sigma = _statistics(np.asarray(sol.jac), sol.fun, refs, blocks)
     span = hi - lo
@@ -333,9 +360,10 @@ def identify(logs, arm, hydraulics, specs: list[ParamSpec], *, signals=("q", "qd
     fitted_errors = rp.signal_errors(values)
     h, payload = apply_params(hydraulics, specs, values)
     res = FitResult(list(specs), values, ci_fit, ci_sensor, corr, S, at_bound, [], nominal_errors, fitted_errors,
-                    float(sol.cost), int(sol.nfev), str(sol.message), time.perf_counter() - t0, sigma,
+                    float(sol.cost), nfev, str(sol.message), time.perf_counter() - t0, sigma,
                     rp.n_residuals, len(rp.segments), h, payload, ci_threshold,
-                    {"replay_s": rp.replay_s, "evaluations": rp.evaluations, "segment_s": segment_s,
+                    {"replay_s": replay_s + rp.replay_s, "evaluations": evaluations + rp.evaluations,
+                     "segment_s": segment_s, "warm_segment_s": stages[0] if len(stages) > 1 else None,
                      "signals": list(signals), "scales": {k: rp.scales[k] for k in signals},
                      "dt_plant": [d for d, _ in rp.substeps], "smooth": smooth,
                      "logs": [lg.name for lg in logs]})

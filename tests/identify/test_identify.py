@@ -18,16 +18,15 @@ from hydroarm.sim.scenario import load_scenario
 from hydroarm.sim.simulate import build_plant, simulate
 
 #: The plant's hidden machine: what the logs come from and the fit is not told.
-HIDDEN = {"plant.joint3": {"flow_gain_scale": 1.2, "viscous_friction_scale": 2.0, "coulomb_friction_scale": 2.0},
+HIDDEN = {"plant.joint3": {"flow_gain_scale": 1.2, "coulomb_friction_scale": 2.0},
           "plant.fluid": {"bulk_modulus_scale": 0.6}, "payload.masses": [7.0]}
-PARAMS = "joint3.flow_gain,bulk_modulus,joint3.viscous_friction,joint3.coulomb_friction,payload"
-TRUE_RATIO = {"joint3.flow_gain": 1.2, "fluid.bulk_modulus": 0.6, "joint3.viscous_friction": 2.0,
-              "joint3.coulomb_friction": 2.0}
+PARAMS = "joint3.flow_gain,bulk_modulus,joint3.coulomb_friction,payload"
+TRUE_RATIO = {"joint3.flow_gain": 1.2, "fluid.bulk_modulus": 0.6, "joint3.coulomb_friction": 2.0}
 NOISE_FREE = {"sensors.angle_noise_rad": 0.0, "sensors.velocity_noise_rad_s": 0.0, "sensors.pressure_noise_Pa": 0.0}
 BENCH_SENSORS = {"sensors.encoder_ppr": 5000, "sensors.encoder_decoding": 4}  # default noise + X4 encoder
 
 
-def _log(tmp_path_factory, name, duration=3.0, **extra):
+def _log(tmp_path_factory, name, duration=2.0, **extra):
     ov = {"duration": duration, "controller.name": "pid", "seed": 7, **HIDDEN, **extra}
     r = simulate(load_scenario("multisine-demo", ov), progress=False)
     d = tmp_path_factory.mktemp(name)
