@@ -8,7 +8,6 @@ also compares the nominal and fitted machines on runs left out of the fit (docs/
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
 from hydroarm.commands._common import positive_float_arg, writable_dir
@@ -136,7 +135,6 @@ def run(args) -> int:
         raise ScenarioError(f"--payload-kg: expected a finite mass >= 0 [kg], got {args.payload_kg:g}")
     start_kg = float(logs[0].payload_kg[0]) if args.payload_kg is None else args.payload_kg
     specs = parse_params(args.params, nominal, start_kg, canon)
-    print(f"identify: {len(specs)} parameters from {len(logs)} log(s), nominal: {source}", file=sys.stderr)
     fit = identify(logs, arm, nominal, specs, signals=signals, scales=_scales(args.scale), segment_s=args.segment,
                    dt_plant=args.dt_plant, smooth=args.smooth, ci_threshold=args.ci_threshold,
                    max_nfev=args.max_nfev, warm_segment_s=_warm(args))
@@ -144,6 +142,7 @@ def run(args) -> int:
     out = writable_dir(args.out or Path("out") / "identify" / Path(args.logs[0]).resolve().name)
     paths = write_report(fit, out, validation, header=[f"nominal machine: {source}", f"arm: {urdf}"])
     print(paths["markdown"].read_text())
+    print(f"nominal machine: {source}")
     print(f"fitted machine: {paths['hydraulics']} (use it with --set plant.hydraulics={paths['hydraulics']})")
     print(f"report: {out} ({sum(1 for k in paths if k.startswith('figure'))} figures)")
     return 0
