@@ -6,7 +6,9 @@ shipped ``excitation`` scenario on a plant with those values hidden (×1.2, ×0.
 the bench's sensors (default noise, 5000-pulse encoders), from the controller's nominal machine:
 segments of 0.25 s, RK4 at half the control period. ``identify.fit_cpu_s`` is its CPU time,
 ``identify.replay_ms`` the median cost [ms] of one replay of the whole log and
-``identify.replays`` how many the fit made. The log is simulated first (not timed).
+``identify.replays`` how many the fit made (``identify.nfev`` its least-squares steps, both
+stages), ``identify.worst_error_pct`` the largest error of the four fitted values [%]. The log is
+simulated first (not timed).
 """
 
 from __future__ import annotations
@@ -47,6 +49,7 @@ def run() -> dict:
         times.append(time.perf_counter() - t0)
     worst = max(abs(fit.value(n) / s.nominal - k) / k for n, s, k in
                 zip(fit.names[:3], fit.specs[:3], (1.2, 0.6, 2.0), strict=True))
+    worst = max(worst, abs(fit.value("payload_kg") - 7.0) / 7.0)
     return {"identify.fit_s": wall, "identify.fit_cpu_s": cpu, "identify.replay_ms": float(np.median(times) * 1e3),
-            "identify.replays": float(rp.evaluations), "identify.worst_error_pct": 100 * max(
-                worst, abs(fit.value("payload_kg") - 7.0) / 7.0)}
+            "identify.replays": float(fit.extra["evaluations"]), "identify.nfev": float(fit.nfev),
+            "identify.worst_error_pct": 100 * worst}

@@ -61,6 +61,7 @@ Z_95 = 1.959963984540054
 #: The first stage's segments are this many times shorter than the final ones (module docstring).
 WARM_FRACTION = 5.0
 WARM_MIN_SAMPLES = 10  # a first stage with shorter segments than this is skipped
+WARM_TOL = 1e-3  # relative cost and step tolerance of the first stage
 
 
 def _smooth(x: np.ndarray, window: int) -> np.ndarray:
@@ -156,7 +157,8 @@ class Replay:
             if plant.n > 12:  # spool states: at the previous command, at rest
                 x[12:15] = lg.u[max(k0 - 1, 0)]
             kg = lg.payload_kg[k0] if payload is None else payload
-            plant.set_payload(kg)
+            if plant.arm.payload_kg != kg:
+                plant.set_payload(kg)
             states = np.empty((L, plant.n))
             u = lg.u[k0:k0 + L]
             step = plant.step
@@ -336,6 +338,7 @@ def identify(logs, arm, hydraulics, specs: list[ParamSpec], *, signals=("q", "qd
     rp = Replay(logs, arm, hydraulics, specs, signals, scales, segment_s, dt_plant, smooth, joint_friction)
     nominal_errors = rp.signal_errors(z * refs)
     nfev = evaluations = 0
+    stage_nfev = []
     replay_s = 0.0
     stages = [segment_s]
     shortest = min(lg.dt_control for lg in logs)
@@ -344,11 +347,13 @@ def identify(logs, arm, hydraulics, specs: list[ParamSpec], *, signals=("q", "qd
     for seg in stages:
         stage = rp if seg == segment_s else Replay(logs, arm, hydraulics, specs, signals, scales, seg, dt_plant,
                                                    smooth, joint_friction)
+        tol = WARM_TOL if stage is not rp else 1e-6  # the first stage only has to reach the right valley
         sol = least_squares(lambda zz, st=stage: st.residuals(zz * refs), z, bounds=(lo, hi), method="trf",
-                            jac="2-point", diff_step=1e-4, x_scale=x_scale, xtol=1e-6, ftol=1e-6, gtol=1e-8,
+                            jac="2-point", diff_step=1e-4, x_scale=x_scale, xtol=tol, ftol=tol, gtol=1e-8,
                             max_nfev=max_nfev or 60 * (len(specs) + 1), verbose=verbose)
         z = sol.x
         nfev += int(sol.nfev)
+        stage_nfev.append(int(sol.nfev))
         if stage is not rp:
             evaluations += stage.evaluations
             replay_s += stage.replay_s
@@ -364,6 +369,7 @@ def identify(logs, arm, hydraulics, specs: list[ParamSpec], *, signals=("q", "qd
                     rp.n_residuals, len(rp.segments), h, payload, ci_threshold,
                     {"replay_s": replay_s + rp.replay_s, "evaluations": evaluations + rp.evaluations,
                      "segment_s": segment_s, "warm_segment_s": stages[0] if len(stages) > 1 else None,
+                     "stage_nfev": stage_nfev,
                      "signals": list(signals), "scales": {k: rp.scales[k] for k in signals},
                      "dt_plant": [d for d, _ in rp.substeps], "smooth": smooth,
                      "logs": [lg.name for lg in logs]})
