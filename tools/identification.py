@@ -5,7 +5,8 @@ scenario on a plant whose joint-3 flow gain (×1.2), bulk modulus (×0.6), joint
 (×2) and payload (7 kg) are hidden, with the bench's sensors; a held-out run of the same machine
 on another path (``paper-exp-sine-5kg`` under the PID, 10 s); then ``hydroarm identify`` fits the
 four parameters to the first and checks them on the second. The report lands in
-``out/identification/`` and its figures in ``docs/img/identification/``.
+``out/identification/`` and its figures in ``docs/img/identification/``. Last, a 5 s run with joint 1
+held still is fitted with joint 1's friction added, which the report must call poorly identifiable.
 """
 
 from __future__ import annotations
@@ -49,7 +50,8 @@ def main() -> int:
                              "sensors.velocity=measured"])]):
         return 1
     return cli(["identify", str(OUT / "still"), "--params", "joint1.viscous_friction,joint1.coulomb_friction,"
-                "joint3.flow_gain,payload", "--payload-kg", "0", "--out", str(OUT / "still-fit")])
+                "joint3.flow_gain,bulk_modulus,joint2.viscous_friction,payload", "--payload-kg", "0",
+                "--out", str(OUT / "still-fit")])
 
 
 if __name__ == "__main__":

@@ -110,7 +110,7 @@ class Replay:
         self.targets = []  # (L, 12) measured states at k0+1 .. k0+L
         self.substeps = []
         for i, lg in enumerate(self.logs):
-            if "p" in self.signals and not lg.pressures_measured:
+            if not lg.pressures_measured:
                 raise ScenarioError(f"log {lg.name}: the chamber pressures are constant (no transducers); "
                                     f"identification starts each segment from measured pressures")
             dt = lg.dt_control / 2.0 if dt_plant is None else float(dt_plant)
@@ -393,12 +393,16 @@ def prediction_errors(logs, arm, hydraulics, payload_kg=None, *, signals=("q", "
 def validate(fit: FitResult, logs, arm, nominal_hydraulics, *, signals=None, segment_s: float | None = None,
              dt_plant: float | None = None, smooth: int | None = None, joint_friction=(0.0, 0.0, 0.0)) -> dict:
     """Held-out check: the RMS prediction error per signal on ``logs`` (not used in the fit) of
-    the nominal machine and of the fitted one (with its payload, if the payload was fitted), as
-    ``{"logs", "nominal", "fitted"}`` of :meth:`SignalErrors.to_dict`. Segments, signals and
-    smoothing default to the fit's."""
+    the nominal machine and of the fitted one, as
+    ``{"logs", "nominal", "fitted"}`` of :meth:`SignalErrors.to_dict`. Where the payload was
+    fitted, the nominal machine carries the fit's starting payload and the fitted one the fitted
+    payload (both in place of the logs' declared schedule), as in the fit's own report. Segments,
+    signals and smoothing default to the fit's."""
     ex = fit.extra
     kw = dict(signals=tuple(signals or ex["signals"]), segment_s=segment_s or ex["segment_s"], dt_plant=dt_plant,
               smooth=ex["smooth"] if smooth is None else smooth, joint_friction=joint_friction)
-    nominal = prediction_errors(logs, arm, nominal_hydraulics, None, **kw)
+    names = [sp.name for sp in fit.specs]
+    start_kg = fit.specs[names.index("payload_kg")].nominal if "payload_kg" in names else None
+    nominal = prediction_errors(logs, arm, nominal_hydraulics, start_kg, **kw)
     fitted = prediction_errors(logs, arm, fit.hydraulics, fit.payload_kg, **kw)
     return {"logs": [lg.name for lg in logs], "nominal": nominal.to_dict(), "fitted": fitted.to_dict()}
