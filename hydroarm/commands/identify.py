@@ -43,6 +43,8 @@ def add_parser(sub) -> None:
                         "qd 1e-3 rad/s, p 2e4 Pa)")
     p.add_argument("--ci-threshold", type=positive_float_arg, default=0.1, metavar="R",
                    help="relative 95 %% half-width above which a parameter is reported poorly identifiable (0.1)")
+    p.add_argument("--keep-unidentifiable", action="store_true",
+                   help="write poorly identifiable parameters' fitted values too (default: their nominal values)")
     p.add_argument("--validate", action="append", default=[], metavar="LOG",
                    help="held-out log: compare nominal and fitted machines on it (repeatable)")
     p.add_argument("--max-nfev", type=int, default=None, metavar="N", help="most least-squares steps")
@@ -137,7 +139,8 @@ def run(args) -> int:
     specs = parse_params(args.params, nominal, start_kg, canon)
     fit = identify(logs, arm, nominal, specs, signals=signals, scales=_scales(args.scale), segment_s=args.segment,
                    dt_plant=args.dt_plant, smooth=args.smooth, ci_threshold=args.ci_threshold,
-                   max_nfev=args.max_nfev, warm_segment_s=_warm(args))
+                   max_nfev=args.max_nfev, warm_segment_s=_warm(args),
+                   keep_poor=args.keep_unidentifiable)
     validation = validate(fit, held, arm, nominal, dt_plant=args.dt_plant) if held else None
     out = writable_dir(args.out or Path("out") / "identify" / Path(args.logs[0]).resolve().name)
     paths = write_report(fit, out, validation, header=[f"nominal machine: {source}", f"arm: {urdf}"])

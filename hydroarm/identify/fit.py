@@ -243,7 +243,7 @@ class FitResult:
     residual_sigma: float
     n_residuals: int
     n_segments: int
-    hydraulics: object = None  # the fitted Hydraulics
+    hydraulics: object = None  # the fitted Hydraulics (poorly identifiable values left nominal)
     payload_kg: float | None = None
     ci_threshold: float = 0.1
     extra: dict = field(default_factory=dict)
@@ -320,12 +320,14 @@ def _statistics(J: np.ndarray, r: np.ndarray, refs: np.ndarray, blocks=None):
 def identify(logs, arm, hydraulics, specs: list[ParamSpec], *, signals=("q", "qd", "p"), scales=None,
              segment_s: float = 0.25, dt_plant: float | None = None, smooth: int = 9, ci_threshold: float = 0.1,
              max_nfev: int | None = None, joint_friction=(0.0, 0.0, 0.0), verbose: int = 0,
-             x_scale=1.0, warm_segment_s: float | None = -1.0) -> FitResult:
+             x_scale=1.0, warm_segment_s: float | None = -1.0, keep_poor: bool = False) -> FitResult:
     """Fit ``specs`` to ``logs`` (a list of :class:`~hydroarm.identify.logs.MeasuredLog`) starting
     from ``hydraulics`` (the nominal machine) on ``arm``; see the module docstring.
 
     ``warm_segment_s``: the length of the first stage's segments (default ``segment_s`` / 5; None:
-    one stage)."""
+    one stage). ``fit.hydraulics`` (and ``fit.payload_kg``) hold the fitted values, except that a
+    poorly identifiable parameter keeps its nominal value there unless ``keep_poor``; ``fit.values``
+    are always the least-squares solution."""
     from scipy.optimize import least_squares
 
     if warm_segment_s is not None and warm_segment_s < 0.0:
@@ -374,8 +376,11 @@ def identify(logs, arm, hydraulics, specs: list[ParamSpec], *, signals=("q", "qd
                      "dt_plant": [d for d, _ in rp.substeps], "smooth": smooth,
                      "logs": [lg.name for lg in logs]})
     rel = res.relative_ci()
-    res.poorly_identifiable = [s.name for s, r, b in zip(specs, rel, at_bound, strict=True)
-                               if not (r <= ci_threshold) or b]
+    poor = [not (r <= ci_threshold) or b for r, b in zip(rel, at_bound, strict=True)]
+    res.poorly_identifiable = [s.name for s, bad in zip(specs, poor, strict=True) if bad]
+    if not keep_poor:  # the machine written keeps the nominal value where the logs cannot tell
+        written = np.where(poor, [s.nominal for s in specs], values)
+        res.hydraulics, res.payload_kg = apply_params(hydraulics, specs, written)
     res.replay = rp
     return res
 

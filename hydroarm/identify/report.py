@@ -178,9 +178,14 @@ def write_report(fit, out_dir, validation: dict | None = None, header: list[str]
         paths = {"hydraulics": d / "fitted.hydraulics.toml", "markdown": d / "identify.md",
                  "json": d / "identify.json"}
         lines = list(header) + ["fitted by hydroarm identify from " + ", ".join(fit.extra["logs"])]
+        from hydroarm.identify.params import apply_params
+
+        written = apply_params(fit.hydraulics, fit.specs, fit.values)[0] == fit.hydraulics
         for s, v, c in zip(fit.specs, fit.values, np.maximum(fit.ci95, fit.ci95_sensor), strict=True):
-            lines.append(f"{s.name} = {v:.6g} ± {c:.3g} [{s.unit}] (95 %; nominal {s.nominal:.6g})"
-                         + ("  POORLY IDENTIFIABLE" if s.name in fit.poorly_identifiable else ""))
+            poor = s.name in fit.poorly_identifiable
+            note = ("  POORLY IDENTIFIABLE: " + ("written as fitted" if written else "left at the nominal value")
+                    if poor else "")
+            lines.append(f"{s.name} = {v:.6g} ± {c:.3g} [{s.unit}] (95 %; nominal {s.nominal:.6g}){note}")
         if fit.payload_kg is not None:
             lines.append(f"payload fitted: {fit.payload_kg:.4g} [kg] (not part of this file: set payload.masses)")
         paths["hydraulics"].write_text(hydraulics_toml(fit.hydraulics, lines))

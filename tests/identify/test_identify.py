@@ -105,6 +105,10 @@ def test_flags_parameters_the_log_does_not_excite(tmp_path_factory):
     assert "joint1.coulomb_friction" in fit.poorly_identifiable
     assert "joint3.flow_gain" not in fit.poorly_identifiable
     assert fit.value("joint3.flow_gain") / h.joint3.flow_gain == pytest.approx(1.2, rel=0.15)
+    # the machine written keeps what the log cannot tell at its nominal value
+    assert fit.hydraulics.joint1.viscous_friction == h.joint1.viscous_friction
+    assert fit.hydraulics.joint1.coulomb_friction == h.joint1.coulomb_friction
+    assert fit.hydraulics.joint3.flow_gain == fit.value("joint3.flow_gain")
 
 
 def test_fitted_machine_predicts_a_held_out_run_better(noisy_fit, held_out_log, noisy_log):
