@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 import pytest
 from hydroarm.actuators.hydraulics import load_hydraulics
 from hydroarm.urdf import hydraulics_path
@@ -53,3 +55,17 @@ def test_run_writes_the_fitted_machine(short_log, tmp_path, capsys):
     for name in ("identify.md", "identify.json", "validation.png"):
         assert (out / name).is_file()
     assert "plant.hydraulics=" in capsys.readouterr().out
+
+
+def test_identifies_from_a_rig_log(tmp_path, capsys):
+    """A log in the rig's format (the in-process SimRig: encoder counts, 16-bit pressure ADC, one
+    sample of latency, velocity by filtered difference) on a plant with joint 3's valve × 1.2."""
+    log = tmp_path / "rig"
+    assert main(["rig", "run", "sim", "--scenario", "excitation", "--controller", "pid", "--duration", "2.5",
+                 "--approach", "0.5", "--out", str(log), "--set", "plant.joint3.flow_gain_scale=1.2"]) == 0
+    out = tmp_path / "fit"
+    assert main(["identify", str(log), "--params", "joint3.flow_gain,joint1.flow_gain", "--out", str(out)]) == 0
+    report = json.loads((out / "identify.json").read_text())
+    ratio = {p["name"]: p["fitted"] / p["nominal"] for p in report["parameters"]}
+    assert ratio["joint3.flow_gain"] == pytest.approx(1.2, rel=0.05)
+    assert ratio["joint1.flow_gain"] == pytest.approx(1.0, rel=0.05)
