@@ -12,12 +12,12 @@ error rather than as a lost trajectory.
 
 :func:`identify` minimises the sum of squares with :func:`scipy.optimize.least_squares` (trust
 region reflective, bounds, a finite-difference Jacobian) over z = p / p_ref
-(:mod:`hydroarm.identify.params`), in two stages: first on segments five times shorter, whose
-residual is nearly linear in the parameters (a short replay has no time to turn a wrong value
-into a different trajectory), then on the full segments from there. From the nominal machine a
-single stage on 0.25 s segments could settle in a wrong valley (a 7 kg payload taken for a stiffer
-oil, β × 2.3); the short first stage finds the right one in about as many steps as one stage
-takes to refine it. At the solution, with J the Jacobian of the scaled residual r
+(:mod:`hydroarm.identify.params`), in two stages: first on segments five times shorter, one at the
+start of each full segment, whose residual is nearly linear in the parameters (a short replay has
+no time to turn a wrong value into a different trajectory), then on the full segments from there.
+From the nominal machine a single stage on 0.25 s segments could settle in a wrong valley (a 7 kg
+payload taken for a stiffer oil, β × 2.3); the short first stage finds the right one, on a fifth
+of the samples. At the solution, with J the Jacobian of the scaled residual r
 (m samples, n parameters), A = JᵀJ (inverted through J's SVD) and the correlation cov_ij /
 √(cov_ii cov_jj) of A⁻¹: the residual of one segment is correlated in time (it all follows from
 one noisy start state), the segments are independent of each other, so the interval is the
@@ -77,12 +77,13 @@ class Replay:
 
     ``arm`` is a :class:`hydroarm.arm.Arm` (its payload is set per segment), ``hydraulics`` the
     nominal :class:`~hydroarm.actuators.hydraulics.Hydraulics`, ``specs`` the fitted parameters.
-    ``dt_plant`` [s] is the replay's RK4 step (it must divide each log's control period).
+    ``dt_plant`` [s] is the replay's RK4 step (it must divide each log's control period);
+    ``spacing_s`` [s] the time between segment starts (default: back to back).
     """
 
     def __init__(self, logs, arm, hydraulics, specs: list[ParamSpec], signals=("q", "qd", "p"),
                  scales: dict | None = None, segment_s: float = 0.25, dt_plant: float | None = None,
-                 smooth: int = 9, joint_friction=(0.0, 0.0, 0.0)) -> None:
+                 smooth: int = 9, joint_friction=(0.0, 0.0, 0.0), spacing_s: float | None = None) -> None:
         if not logs:
             raise ScenarioError("identify: give at least one log")
         unknown = [s for s in signals if s not in SIGNALS]
@@ -125,7 +126,8 @@ class Replay:
                                     f"has {len(lg)} samples at {lg.dt_control:g} [s]")
             meas = np.hstack([_smooth(lg.q, smooth), _smooth(lg.qd, smooth), _smooth(lg.p, smooth)])
             raw = np.hstack([lg.q, lg.qd, lg.p])
-            for k0 in range(0, len(lg) - L, L):
+            every = L if spacing_s is None else max(L, int(round(spacing_s / lg.dt_control)))
+            for k0 in range(0, len(lg) - L, every):
                 self.segments.append((i, k0, L))
                 self.starts.append(meas[k0].copy())
                 self.targets.append(raw[k0 + 1:k0 + L + 1])
@@ -348,7 +350,7 @@ def identify(logs, arm, hydraulics, specs: list[ParamSpec], *, signals=("q", "qd
         stages.insert(0, warm_segment_s)
     for seg in stages:
         stage = rp if seg == segment_s else Replay(logs, arm, hydraulics, specs, signals, scales, seg, dt_plant,
-                                                   smooth, joint_friction)
+                                                   smooth, joint_friction, spacing_s=segment_s)
         tol = WARM_TOL if stage is not rp else 1e-6  # the first stage only has to reach the right valley
         sol = least_squares(lambda zz, st=stage: st.residuals(zz * refs), z, bounds=(lo, hi), method="trf",
                             jac="2-point", diff_step=1e-4, x_scale=x_scale, xtol=tol, ftol=tol, gtol=1e-8,
