@@ -28,16 +28,21 @@ from hydroarm.errors import ScenarioError
 from hydroarm.gym._batch import finish_step
 from hydroarm.gym.config import EnvConfig, Randomisation, make_config
 from hydroarm.schema import build, to_dict
+from hydroarm.sensors import SensorModel
 from hydroarm.sim.plant import Plant
 from hydroarm.sim.reference import evaluate_reference
 from hydroarm.sim.scenario import load_scenario
-from hydroarm.sim.sensors import SensorModel
-from hydroarm.sim.simulate import PRESSURE_BOUND, VELOCITY_BOUND, build_plant
+from hydroarm.sim.simulate import build_plant, divergence_bounds
 
 __all__ = ["HydroarmEnv", "ReachEnv", "TrackEnv"]
 
 _ZERO3 = np.zeros(3)
 _NEVER = 1 << 62
+#: Observation-space bounds on velocity [rad/s] and pressure [Pa]: above every machine's
+#: divergence bounds (hydroarm.sim.simulate.divergence_bounds: a few times the fastest unloaded
+#: joint speed, ten times the relief pressure), so an observation inside a running episode lies in the space.
+OBS_VELOCITY_BOUND = 1.0e4
+OBS_PRESSURE_BOUND = 1.0e10
 _TERMS = ("tracking", "valve_travel", "effort", "saturation", "divergence")
 
 
@@ -100,7 +105,7 @@ class HydroarmEnv(gym.Env):
         self._p_scale = 1.0 / self.supply_pressure if c.obs_normalise else 1.0
         # bounds: what the divergence check lets through (twice, for the noise), and loose ones
         # for the reference (its own, the task's) and the target
-        bound = {"q": 4 * math.pi, "qd": 2 * VELOCITY_BOUND, "p": 2 * PRESSURE_BOUND * self._p_scale,
+        bound = {"q": 4 * math.pi, "qd": OBS_VELOCITY_BOUND, "p": OBS_PRESSURE_BOUND * self._p_scale,
                  "q_d": 4 * math.pi, "qd_d": 1e6, "qdd_d": 1e6, "target": 10.0, "previous_action": 1.0}
         high = np.concatenate([np.full(sl.stop - sl.start, bound[name]) for name, sl in self.obs_layout.items()])
         high = high.astype(self._dtype)
@@ -178,6 +183,7 @@ class HydroarmEnv(gym.Env):
         self.arm.set_payload(self._pay_masses[0])
         self._payload = float(self._pay_masses[0])
         self.plant = Plant(self.arm, acts, joint_friction=self._fric0 + fric)
+        self._v_bound, self._p_bound = divergence_bounds(self.plant)  # the simulator's, for this machine
         # sample index of each change (times on the control grid; a change between samples acts
         # from the next sample on, as in the simulator)
         self._pay_ticks = [int(math.ceil(t / self.dt - 1e-9)) for t in self._pay_times]
@@ -189,7 +195,7 @@ class HydroarmEnv(gym.Env):
             s = dataclasses.replace(s, angle_noise_rad=s.angle_noise_rad * noise,
                                     velocity_noise_rad_s=s.velocity_noise_rad_s * noise,
                                     pressure_noise_Pa=s.pressure_noise_Pa * noise)
-        self.sensors = SensorModel(s, self.dt, sensor_seed)
+        self.sensors = SensorModel.from_scenario(dataclasses.replace(self.scenario, sensors=s), seed=sensor_seed)
 
         q0, qd0 = self._q0, self._qd0
         if self.task == "track" and self.config.initial == "reference":
@@ -216,9 +222,11 @@ class HydroarmEnv(gym.Env):
             self._ref9 = np.ascontiguousarray(np.hstack(self._ref))
         if self.target is not None:
             self._obs[21:24] = self.target
-        self.sensors.reset(self.x[0:3])
-        sec = self.sensors.section
-        self._fast_sensors = self.sensors.measures_velocity and not self.sensors.resolution_rad
+        self.sensors.reset()
+        sec = self.sensors
+        # noise only (no encoder counts, ADC codes or velocity estimate): the batch kernel adds it
+        sm = self.sensors
+        self._fast_sensors = sm.measures_velocity and sm.encoder is None and sm.adc is None
         self._std[:] = sec.angle_noise_rad, sec.velocity_noise_rad_s, sec.pressure_noise_Pa
         self.payload_changed = False
         self._finish()
@@ -281,11 +289,11 @@ class HydroarmEnv(gym.Env):
         if self._fast_sensors:  # SensorModel.measure without quantisation or velocity estimate
             self._noise[:] = self.sensors.rng.standard_normal(12)
         else:
-            q_m, v_m, p_m = self.sensors.measure(x[0:3], x[3:6], x[6:12])
+            q_m, v_m, p_m = self.sensors.measure(self.t, x)
             self._meas[0:3], self._meas[3:6], self._meas[6:12] = q_m, v_m, p_m
         return finish_step(x, self._k, self._a, self._a_prev, self._fast_sensors, self._noise, self._std,
                            self._meas, self._ref9, self._e_scale, self._lo, self._hi, self._p_scale,
-                           VELOCITY_BOUND, PRESSURE_BOUND, self._prev_at, self._obs, self._terms)
+                           self._v_bound, self._p_bound, self._prev_at, self._obs, self._terms)
 
     @property
     def t(self) -> float:

@@ -4,8 +4,8 @@ chattering, joint speeds against the URDF's limits, and FLS 2's input clipping.
 All errors are e = q − q_d [rad] (reported also in deg for reading). Per joint and overall RMSE
 and max |e| over the whole run, inside ``metrics.window = [t0, t1]`` (``window``: samples with
 t0 ≤ t_k ≤ t1; ``[t0]`` runs to the end; a t1 past the end is the end) and over each payload
-segment; peak error and recovery time after each payload change (time for the 50 ms moving RMS of
-‖e‖ to fall to half its peak, :func:`recovery_time`); RMS voltage; fraction of time in
+segment; after each payload change, the peak |e| over the next 2 s and the RMS of ‖e‖ over the
+0.5 s before it and the 2 s after it; RMS voltage; fraction of time in
 saturation; chattering index (total variation of u per second [V/s]); observer error RMS
 (d̂ − τ_load).
 
@@ -43,24 +43,14 @@ def _rms(x, axis=0):
     return np.sqrt(np.mean(np.square(x), axis=axis)) if len(x) else np.full(np.shape(x)[1:], np.nan)
 
 
-def recovery_time(t, err, window: int, search: int) -> float:
-    """Seconds from ``t[0]`` (a payload change) until the error has recovered half-way: the first
-    time after its peak (within the first ``search`` samples) that the moving RMS of the error norm
-    ‖e‖ over ``window`` samples is down to half that peak. NaN if it is not within the segment.
+AFTER_CHANGE_S = 2.0  # [s] after a payload change: its peak error and RMS
+BEFORE_CHANGE_S = 0.5  # [s] before a payload change: the RMS the one after is compared with
 
-    A half-decay time, because a tracking error along a trajectory has no fixed steady level to
-    settle to (the payload also changes the level itself), while its peak after a step is sharp."""
-    n = len(t)
-    if n < window + 1:
-        return float("nan")
-    sq = np.sum(np.square(err), axis=1)
-    c = np.concatenate([[0.0], np.cumsum(sq)])
-    mov = np.sqrt((c[window:] - c[:-window]) / window)  # mov[i]: samples i .. i+window-1
-    k_peak = int(np.argmax(mov[:max(1, min(search, len(mov)))]))
-    below = np.nonzero(mov[k_peak:] <= 0.5 * mov[k_peak])[0]
-    if len(below) == 0:
-        return float("nan")
-    return float(t[k_peak + below[0] + window - 1] - t[0])
+# No recovery time is reported: along a moving reference the error has no steady level to come
+# back to (it follows the reference's phase), and the new load shifts its level, so a "time to
+# recover" depends on the threshold more than on the controller (a half-decay time read NaN for
+# the 20 kg segment and the decay of a small bump elsewhere). The peak and the RMS after a change
+# against the RMS before it say what the paper's figures show.
 
 
 def _scenario_window(result):
@@ -162,10 +152,11 @@ def compute_metrics(result, window=None) -> dict:
             "max_abs_error_rad": np.abs(e[a:b]).max(axis=0).tolist(),
         }
         if a > 0:
-            window = e[a:min(b, a + int(round(2.0 / dt)))]
-            seg["peak_error_after_change_rad"] = np.abs(window).max(axis=0).tolist()
-            seg["recovery_time_s"] = recovery_time(t[a:b], e[a:b], window=max(1, int(round(0.05 / dt))),
-                                                   search=int(round(2.0 / dt)))
+            after = e[a:min(b, a + int(round(AFTER_CHANGE_S / dt)))]
+            before = e[max(0, a - int(round(BEFORE_CHANGE_S / dt))):a]
+            seg["peak_error_after_change_rad"] = np.abs(after).max(axis=0).tolist()
+            seg["error_after_change_rms_rad"] = float(np.sqrt(np.mean(np.sum(np.square(after), axis=1))))
+            seg["error_before_change_rms_rad"] = float(np.sqrt(np.mean(np.sum(np.square(before), axis=1))))
         segments.append(seg)
     m["segments"] = segments
     return m
@@ -235,17 +226,19 @@ def metrics_table(metrics: dict[str, dict]) -> str:
     segs = next(iter(metrics.values()))["segments"]
     if len(segs) > 1:
         head = " | ".join(f"{s['t_start_s']:g}–{s['t_end_s']:.3g} s, {s['payload_kg']:g} kg" for s in segs)
-        lines += ["", "Overall RMSE [deg] per payload segment, and peak error [deg] / recovery time [s] after "
-                      "each change (rec.: time for the error's 50 ms moving RMS to halve from its peak; nan: "
-                      "not within the segment, the load keeps the error up):", "",
+        lines += ["", f"Overall RMSE [deg] per payload segment; after each change, the peak |e| [deg] in the "
+                      f"{AFTER_CHANGE_S:g} s after it, and the RMS of ‖e‖ [deg] in the {AFTER_CHANGE_S:g} s after it "
+                      f"against the {BEFORE_CHANGE_S:g} s before it (no recovery time: along a moving reference "
+                      "the error has no steady level to return to, see hydroarm/sim/metrics.py):", "",
                   f"| controller | {head} |", "|---|" + "---|" * len(segs)]
         for name, m in metrics.items():
             cells = []
             for s in m["segments"]:
                 cell = f"{np.degrees(np.sqrt(np.mean(np.square(s['rmse_rad'])))):.3f}"
                 if "peak_error_after_change_rad" in s:
-                    cell += f" (peak {np.degrees(max(s['peak_error_after_change_rad'])):.2f}, " \
-                            f"rec. {s['recovery_time_s']:.2f})"
+                    cell += (f" (peak {np.degrees(max(s['peak_error_after_change_rad'])):.2f}, RMS "
+                             f"{np.degrees(s['error_before_change_rms_rad']):.2f} → "
+                             f"{np.degrees(s['error_after_change_rms_rad']):.2f})")
                 cells.append(cell)
             lines.append(f"| {name} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"

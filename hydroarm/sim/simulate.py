@@ -5,11 +5,27 @@ schedule and any model error, its own actuator parameters), the controller with 
 (the scenario's controller machine: its URDF without payload and its hydraulics, see
 :mod:`hydroarm.sim.machine`), the seeded sensor model and the reference, then runs. At each
 control sample t_k = k·dt_control: the payload is set for [t_k, t_k+1) (schedule times lie on
-the control grid, so changes fall exactly on step boundaries), the sensors measure, the
-controller computes u, the sample is logged, and the plant advances dt_control / dt_plant RK4
-steps with u held. A NaN, an infinite value or a state past
+the control grid, so changes fall exactly on step boundaries), the sensors measure
+(:class:`hydroarm.sensors.SensorModel`), the controller computes u and the sample is logged
+(:class:`hydroarm.sim.step.ControlStep`, the step the rig loop runs too), and the plant advances
+one control period with u held (RK4 at dt_plant, or the scenario's error-controlled integrator).
+The log is one row per sample (:data:`hydroarm.sim.step.SIM_COLUMNS`); τ, x3, the true load
+torque of Eq. 2 and the end-effector positions are computed from the logged states after the
+loop, in compiled passes. A NaN, an infinite value or a state past
 its physical bound stops the run with :class:`~hydroarm.errors.SimulationDiverged`; the result
-up to then is kept (``result.status == "diverged"``) and attached to the exception.
+up to then is kept (``result.status == "diverged"``) and attached to the exception. Ctrl-C
+(KeyboardInterrupt) or SIGTERM (when the caller turned it into
+:class:`~hydroarm.errors.Interrupted`, as the CLI does) during the loop does the same: the samples
+before the stop are kept (``result.status == "interrupted"``) and attached to the
+:class:`~hydroarm.errors.Interrupted` raised.
+
+Before anything is allocated, the run's memory is estimated
+(:func:`~hydroarm.sim.result.log_bytes`: the log holds every series of
+:data:`~hydroarm.sim.result.SERIES` for every control sample, about 0.7 kB per sample) and a run
+that would not fit in the memory available is refused with a
+:class:`~hydroarm.errors.ScenarioError` giving the size. Progress goes to stderr: a tqdm bar on a
+terminal; elsewhere (a log file, a notebook) a start line with the simulated duration and a line
+every :data:`PROGRESS_INTERVAL` seconds of wall time.
 """
 
 from __future__ import annotations
@@ -20,17 +36,26 @@ import time
 import numpy as np
 
 from hydroarm import __version__
-from hydroarm.errors import ScenarioError, SimulationDiverged
-from hydroarm.sim import _rigid
-from hydroarm.sim._rk4 import sample_terms, state_within
+from hydroarm.errors import Interrupted, ScenarioError, SimulationDiverged, interrupt_handled
+from hydroarm.sensors import SensorModel
+from hydroarm.sim._rk4 import state_within
 from hydroarm.sim.machine import controller_machine, plant_machine, resolve_urdf, resolved_scenario
 from hydroarm.sim.metrics import run_facts
 from hydroarm.sim.plant import Plant
 from hydroarm.sim.reference import callable_name, check_within_limits, evaluate_callable, evaluate_reference
-from hydroarm.sim.result import SERIES, Result
-from hydroarm.sim.sensors import SensorModel
+from hydroarm.sim.result import Result, check_memory
+from hydroarm.sim.step import (
+    SIM_COLUMNS,
+    ControlStep,
+    Layout,
+    ee_positions,
+    plant_terms,
+    unchecked_measurement,
+    unchecked_reference,
+)
 
-__all__ = ["build_controller", "build_nominal", "build_plant", "divergence_bounds", "resolve_urdf", "simulate"]
+__all__ = ["build_controller", "build_nominal", "build_plant", "check_period", "divergence_bounds", "resolve_urdf",
+           "simulate"]
 
 #: Divergence bounds from the machine (docs/parameters.md): a run stops when a joint is faster
 #: than VELOCITY_BOUND_FACTOR × the largest unloaded speed its valve gives at supply pressure
@@ -38,6 +63,9 @@ __all__ = ["build_controller", "build_nominal", "build_plant", "divergence_bound
 #: cracking pressure (or anything is NaN / inf).
 VELOCITY_BOUND_FACTOR = 3.0
 PRESSURE_BOUND_FACTOR = 10.0
+
+#: [s] of wall time between progress lines when stderr is not a terminal.
+PROGRESS_INTERVAL = 10.0
 
 
 def divergence_bounds(plant) -> tuple[np.ndarray, float]:
@@ -71,6 +99,9 @@ def build_plant(scenario) -> Plant:
     _scale_masses(m.arm, scenario.arm.mass_scale)
     plant = Plant(m.arm, m.actuators, joint_friction=scenario.plant.joint_friction)
     plant.bounds = divergence_bounds(plant)
+    ig = scenario.integrator
+    plant.set_integrator(ig.method, rtol=ig.rtol, atol=ig.atol, max_step=ig.max_step, stop_events=ig.stop_events,
+                         controller=ig.step_controller)
     return plant
 
 
@@ -80,21 +111,63 @@ def build_nominal(scenario):
     return m.arm, m.actuators
 
 
-def build_controller(scenario, name: str | None = None):
-    """The scenario's controller with its own nominal model (no payload, nominal actuators)."""
+def build_controller(scenario, name=None, dt: float | None = None):
+    """The scenario's controller (or ``name``: a registered name or ``module:Class``) at period
+    ``dt`` [s] (default the scenario's dt_control), with its own nominal model (no payload,
+    nominal actuators). The one factory of the simulator and the rig loop."""
     from hydroarm import control
 
     c = scenario.controller
     model, acts = build_nominal(scenario)
     return control.make_controller(
-        name or c.name, arm=model, actuators=acts, dt=scenario.dt_control,
+        name or c.name, arm=model, actuators=acts,
+        dt=scenario.dt_control if dt is None else float(dt),
         preset=c.preset, gains=c.gains, voltage_limit=c.voltage_limit,
     )
 
 
-def _progress(total: int, enabled: bool, desc: str):
-    if not enabled or not sys.stderr.isatty():
+def check_period(controller, dt: float, what: str) -> None:
+    """A controller's period ``controller.dt`` [s] must be the loop's ``dt`` [s]."""
+    cdt = getattr(controller, "dt", None)
+    try:
+        ok = cdt is not None and abs(float(cdt) - dt) <= 1e-9 * dt + 1e-12
+    except (TypeError, ValueError):
+        ok = False
+    if not ok:
+        raise ScenarioError(f"controller period dt = {cdt!r} [s] differs from {what} = {dt:g} [s]")
+
+
+class _LineProgress:
+    """Progress for a stderr that is not a terminal: a start line, then one line every
+    ``interval`` seconds of wall time (the clock is read once per 1000 samples)."""
+
+    def __init__(self, total: int, desc: str, dt: float, interval: float | None = None) -> None:
+        self.total, self.desc, self.dt = total, desc, dt
+        self.interval = PROGRESS_INTERVAL if interval is None else interval
+        self.n = 0
+        self.t0 = self.last = time.perf_counter()
+        print(f"{desc}: simulating {total * dt:g} [s] ({total} control samples) ...", file=sys.stderr, flush=True)
+
+    def update(self, k: int = 1) -> None:
+        self.n += k
+        if self.n % 1000 == 0:
+            now = time.perf_counter()
+            if now - self.last >= self.interval:
+                self.last = now
+                rate = self.n * self.dt / (now - self.t0)
+                left = (self.total - self.n) * self.dt / rate if rate > 0 else float("nan")
+                print(f"{self.desc}: {self.n * self.dt:g} of {self.total * self.dt:g} [s] simulated "
+                      f"({100 * self.n / self.total:.0f} %), about {left:.0f} [s] left", file=sys.stderr, flush=True)
+
+    def close(self) -> None:
+        pass
+
+
+def _progress(total: int, enabled: bool, desc: str, dt: float = 1.0):
+    if not enabled:
         return None
+    if not sys.stderr.isatty():
+        return _LineProgress(total, desc, dt)
     from tqdm import tqdm
 
     return tqdm(total=total, desc=desc, unit="sample", unit_scale=True, leave=False, mininterval=0.25)
@@ -109,15 +182,20 @@ def simulate(scenario, progress: bool = True, viz=False, controller=None, contro
     sampled once per control period before the run, and the saved scenario records
     ``reference.type = "user"`` with the callable's name. The reference (on every control sample)
     and the initial pose must lie within the plant URDF's joint limits (ScenarioError otherwise).
-    """
-    from hydroarm.control import Measurement, Reference
 
+    ``controller``: a controller object to run instead of the scenario's (anything with ``dt``
+    [s], ``reset()`` and ``update(t, measurement, reference)``, see
+    :class:`hydroarm.control.Controller`); its ``dt`` must be the scenario's dt_control.
+    ``controller_name``: a registered name or ``module:Class`` instead of the scenario's.
+    """
     sc = scenario
     if reference is not None:
         sc = _with_user_reference(sc, reference)
     plant = build_plant(sc)
     ctrl = controller if controller is not None else build_controller(sc, controller_name)
-    sensors = SensorModel(sc.sensors, sc.dt_control, sc.seed)
+    check_period(ctrl, sc.dt_control, "the scenario's dt_control")
+    sensors = SensorModel.from_scenario(sc)
+    check_memory(sc)
     N = sc.n_control
     t = np.arange(N) * sc.dt_control
     q_d, qd_d, qdd_d = _reference_samples(sc, t, plant.arm, reference)
@@ -126,37 +204,49 @@ def simulate(scenario, progress: bool = True, viz=False, controller=None, contro
     else:
         x = plant.initial_state(sc.initial.q, sc.initial.qd)
     arm = plant.arm
-    nominal, nominal_acts = build_nominal(sc)
-    nominal_body = _compiled_body(nominal) if plant.body is not None else None
-    terms = np.empty((3, 3))
+    nominal = build_nominal(sc)  # the true load torque of Eq. 2 is against the scenario's nominal machine
 
-    log = {k: np.zeros((N,) if c == 0 else (N, c)) for k, (c, _, _) in SERIES.items()}
-    log["t"][:] = t
-    log["q_d"][:], log["qd_d"][:], log["qdd_d"][:] = q_d, qd_d, qdd_d
+    layout = Layout(SIM_COLUMNS)
+    rows = np.zeros((N, layout.width))
+    rows[:, layout["t"]] = t
+    ref = rows[:, layout.block("REF")]
+    ref[:, 0:3], ref[:, 3:6], ref[:, 6:9] = q_d, qd_d, qdd_d
+    if not np.isfinite(ref).all():
+        raise ScenarioError(f"reference {sc.reference.type!r} is not finite on the run's time grid")
+    q_ro, qd_ro, qdd_ro = (np.array(a) for a in (q_d, qd_d, qdd_d))
+    for a in (q_ro, qd_ro, qdd_ro):
+        a.setflags(write=False)
+    states = rows[:, layout.block("STATE")]
+    meas = rows[:, layout.block("MEAS")]
+    control = ControlStep(ctrl, layout).run
     pay_times = list(zip(sc.payload.times, sc.payload.masses, strict=True))
     next_pay = 1
     ctrl.reset()
-    sensors.reset(x[0:3])
+    sensors.reset()
     view = _start_view(viz, arm, realtime)
-    bar = _progress(N, progress and sc.duration * 0.2 > 1.0, f"{sc.name} [{getattr(ctrl, 'name', 'controller')}]")
+    bar = _progress(N, progress and sc.duration * 0.2 > 1.0, f"{sc.name} [{getattr(ctrl, 'name', 'controller')}]",
+                    sc.dt_control)
     status, message, k_end = "completed", "", N
     wall0, cpu0 = time.perf_counter(), time.process_time()
     qd_measured = sensors.measures_velocity
     dt, sub = sc.dt_plant, sc.substeps
+    measure, (s_cfg, s_scal, s_est) = sensors.kernel, sensors.kernel_args
+    noise = sensors.noise_rows(N)  # the stream of N samples, drawn at once
+    seen = meas.view()
+    seen.flags.writeable = False  # the controller gets read-only views of the measurement rows
+    next_change = pay_times[1][0] - 1e-12 if len(pay_times) > 1 else np.inf
+    k = 0
     try:
-        for k in range(N):
-            tk = t[k]
-            while next_pay < len(pay_times) and tk >= pay_times[next_pay][0] - 1e-12:
-                plant.set_payload(pay_times[next_pay][1])
-                next_pay += 1
-            q, v, p = x[0:3], x[3:6], x[6:12]
-            q_m, v_m, p_m = sensors.measure(q, v, p)
-            cmd = ctrl.update(tk, Measurement(tk, q_m, v_m, p_m, qd_measured), Reference(q_d[k], qd_d[k], qdd_d[k]))
-            u = np.asarray(cmd.u, float)
-            if not np.isfinite(u).all():
-                raise SimulationDiverged(f"t = {tk:.4f} [s]: controller returned a non-finite command u = {u}")
-            _log_sample(log, k, x, u, q_m, cmd.diagnostics, plant, nominal, arm.payload_kg, nominal_body, terms,
-                        nominal_acts)
+        for k, tk in enumerate(t.tolist()):
+            if tk >= next_change:
+                while next_pay < len(pay_times) and tk >= pay_times[next_pay][0] - 1e-12:
+                    plant.set_payload(pay_times[next_pay][1])
+                    next_pay += 1
+                next_change = pay_times[next_pay][0] - 1e-12 if next_pay < len(pay_times) else np.inf
+            states[k] = x[0:12]
+            measure(tk, x, noise[k], s_cfg, s_scal, s_est, meas[k])
+            u = control(rows[k], tk, unchecked_measurement(tk, seen[k], qd_measured),
+                        unchecked_reference(q_ro[k], qd_ro[k], qdd_ro[k]))
             plant.step(x, u, dt, sub)
             if not state_within(x, *plant.bounds):
                 _check(x, tk + sc.dt_control, *plant.bounds)
@@ -166,17 +256,35 @@ def simulate(scenario, progress: bool = True, viz=False, controller=None, contro
                 bar.update(1)
     except SimulationDiverged as exc:
         status, message, k_end = "diverged", str(exc), k + 1
+    except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM raised as Interrupted: keep samples [0, k)
+        interrupt_handled()
+        signum = getattr(exc, "signum", 2)
+        status, k_end = "interrupted", k
+        message = f"{str(exc) or 'interrupted (SIGINT)'} at t = {k * sc.dt_control:.4f} [s]"
     finally:
         if bar is not None:
             bar.close()
         if view is not None and viz is True:  # a view the caller passed in stays open
             view.close()
-    wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
-    series = {key: val[:k_end] for key, val in log.items()}
+    rows = rows[:k_end]
+    # the payload of [t_k, t_k+1), as set in the loop (PayloadSchedule.mass_at)
+    at = np.searchsorted(np.asarray(sc.payload.times), t[:k_end] + 1e-12, side="right") - 1
+    rows[:, layout["payload_kg"]] = np.asarray(sc.payload.masses)[at]
+    terms = plant_terms(plant, nominal, rows[:, layout.block("STATE")], rows[:, layout["payload_kg"]])
+    rows[:, layout["tau"]], rows[:, layout["x3"]], rows[:, layout["tau_load"]] = (
+        terms[:, 0], terms[:, 1], terms[:, 2])
+    series = layout.series(rows, k_end)
     _kinematics(series, arm)
+    # the loop and the log's columns computed after it
+    wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
     meta = {"controller": getattr(ctrl, "name", type(ctrl).__name__), "wall_time_s": wall, "cpu_time_s": cpu,
-            "hydroarm_version": __version__, "scenario": sc.name, **run_facts(arm, ctrl)}
+            "hydroarm_version": __version__, "scenario": sc.name, "integration": plant.integration_stats(),
+            **run_facts(arm, ctrl)}
     result = Result(series, resolved_scenario(sc).to_toml(), status, message, meta)
+    if status == "interrupted":
+        err = Interrupted(message, signum)
+        err.result = result
+        raise err
     if status != "completed":
         err = SimulationDiverged(message)
         err.result = result
@@ -219,24 +327,14 @@ def _start_view(viz, arm, realtime):
     return view
 
 
-def _compiled_body(nominal):
-    """The nominal arm as a compiled body (hydroarm.sim._rigid) for the load torque, or None
-    where it is not a 3-joint serial Pinocchio chain (then the log uses Pinocchio)."""
-    model = getattr(nominal, "model", None)
-    if model is None or not callable(getattr(nominal, "inverse_dynamics", None)):
-        return None
-    try:
-        return _rigid.pack_model(model)
-    except (ValueError, AttributeError, TypeError):
-        return None
+_STATE_NAMES = ["q1", "q2", "q3", "qd1", "qd2", "qd3", "P1_1", "P2_1", "P1_2", "P2_2", "P1_3", "P2_3"]
 
 
 def _check(x, t, v_bound, p_bound):
     """Raise SimulationDiverged naming what is wrong with x and the bound it crossed (called
     when state_within fails)."""
+    names = _STATE_NAMES + [f"xs{i}" for i in range(len(x) - 12)]
     if not np.isfinite(x).all():
-        bad = ["q1", "q2", "q3", "qd1", "qd2", "qd3", "P1_1", "P2_1", "P1_2", "P2_2", "P1_3", "P2_3"]
-        names = bad + [f"xs{i}" for i in range(len(x) - 12)]
         which = [names[i] for i in np.nonzero(~np.isfinite(x))[0]]
         raise SimulationDiverged(f"t = {t:.4f} [s]: state not finite ({', '.join(which)})")
     v = np.abs(x[3:6]) / np.asarray(v_bound)
@@ -248,50 +346,11 @@ def _check(x, t, v_bound, p_bound):
     p = x[6:12]
     if np.abs(p).max() > p_bound:
         j = int(np.argmax(np.abs(p)))
-        name = f"P{j % 2 + 1}_{j // 2 + 1}"
-        raise SimulationDiverged(f"t = {t:.4f} [s]: chamber pressure {name} = {p[j]:.4g} [Pa] is past the bound "
-                                 f"±{p_bound:.4g} [Pa] ({PRESSURE_BOUND_FACTOR:g} × the relief's cracking pressure)")
-
-
-def _log_sample(log, k, x, u, q_m, diag, plant, nominal, payload, nominal_body=None, terms=None, nominal_acts=None):
-    log["q"][k] = x[0:3]
-    log["qd"][k] = x[3:6]
-    log["q_meas"][k] = q_m
-    log["p"][k] = x[6:12]
-    log["u"][k] = u
-    log["payload_kg"][k] = payload
-    if nominal_body is not None:  # (only made for a compiled plant)
-        # one compiled call: τ, x3 and the true load torque d of Eq. 2 (as the branch below)
-        nominal_prm = plant.prm if nominal_acts is None else nominal_acts.packed_params
-        sample_terms(x, plant.prm, plant.fric, plant.spool, plant.body, nominal_body, nominal_prm, terms)
-        log["tau"][k] = terms[0]
-        log["x3"][k] = terms[1]
-        log["tau_load"][k] = terms[2]
-    else:
-        tau = plant.torques(x)
-        log["tau"][k] = tau
-        x3 = plant.actuator_forces(x)
-        log["x3"][k] = x3
-        if nominal is not None:
-            # true load torque d of Eq. 2: what the nominal model needs beyond the hydraulic torque
-            # J_a (A1 P1 − A2 P2); friction and end stops are part of d, as F_s, ΔF_d are in Eq. 2
-            # J_a and x3 are the nominal actuators' (the controller's terms), the pressures the plant's
-            qdd = plant.arm.forward_dynamics(x[0:3], x[3:6], tau)
-            acts = plant.actuators if nominal_acts is None else nominal_acts
-            _, ja = acts.actuator_positions(x[0:3])
-            log["tau_load"][k] = nominal.inverse_dynamics(x[0:3], x[3:6], qdd) - ja * acts.actuator_forces(x[6:12])
-    if diag is not None:
-        for name in ("x3d", "d_hat", "K1", "Km", "s1", "s2", "saturated"):
-            val = getattr(diag, name, None)
-            if val is not None:
-                log[name][k] = val
+        raise SimulationDiverged(f"t = {t:.4f} [s]: chamber pressure {names[6 + j]} = {p[j]:.4g} [Pa] is past "
+                                 f"the bound ±{p_bound:.4g} [Pa] ({PRESSURE_BOUND_FACTOR:g} × the relief's "
+                                 f"cracking pressure)")
 
 
 def _kinematics(series, arm):
-    n = len(series["t"])
-    ee = np.empty((n, 3))
-    ee_d = np.empty((n, 3))
-    for i in range(n):
-        ee[i] = arm.ee_position(series["q"][i])
-        ee_d[i] = arm.ee_position(series["q_d"][i])
-    series["ee"], series["ee_d"] = ee, ee_d
+    series["ee"] = ee_positions(arm, series["q"])
+    series["ee_d"] = ee_positions(arm, series["q_d"])
