@@ -1,15 +1,11 @@
 """What a log says was measured: the valve commands and the measured angles, velocities, pressures.
 
-A log is a result folder (:func:`hydroarm.load_result`); rig logs and simulated results share the
-format but not the meaning of every series:
-
-- a rig log has ``q_meas``, ``qd_meas`` and ``p`` as the controller read them (``q`` and ``qd``
-  are the same readings on a real bench);
-- a simulated result logs the true state (``q``, ``qd``, ``p``) and the measured angles
-  ``q_meas``. Its measured velocities and pressures are made again with the run's own sensor
-  model (:class:`hydroarm.sim.sensors.SensorModel`, same section and seed, fed the logged true
-  state), which reproduces the controller's readings sample for sample: the regenerated angles
-  must equal the logged ``q_meas`` exactly, else the log is refused.
+A log is a result folder (:func:`hydroarm.load_result`); rig logs and simulated results share
+one schema (:data:`hydroarm.sim.result.SERIES`): ``q_meas``, ``qd_meas`` and ``p_meas`` are what
+the controller was given (``q``, ``qd``, ``p`` the true state where it is known: a simulation, the
+simulated rig; on a real bench the same readings). A rig log also has the loop's series
+(``t_meas``, ``cycle_s``, ...). A simulated result written before the measured series were
+logged is refused: run it again.
 
 Where the velocity was not measured by a sensor but estimated from the encoder angles (every rig
 log: the bench has no velocity sensor; a simulated run with ``sensors.velocity =
@@ -61,22 +57,6 @@ class MeasuredLog:
         return bool(np.ptp(self.p, axis=0).max() > 0.0)
 
 
-def _regenerate(sc, q, qd, p, q_meas, where: str):
-    from hydroarm.sim.sensors import SensorModel
-
-    sensors = SensorModel(sc.sensors, sc.dt_control, sc.seed)
-    sensors.reset(q[0])
-    n = len(q)
-    qm, vm, pm = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 6))
-    for k in range(n):
-        qm[k], vm[k], pm[k] = sensors.measure(q[k], qd[k], p[k])
-    if not np.array_equal(qm, q_meas):
-        k = int(np.nonzero(np.any(qm != q_meas, axis=1))[0][0])
-        raise ScenarioError(f"{where}: the run's sensor model does not reproduce its logged q_meas (first at sample "
-                            f"{k}); this simulated result cannot give its measured velocities and pressures")
-    return qm, vm, pm
-
-
 def angle_derivative(q: np.ndarray, dt: float, window: int = VELOCITY_WINDOW) -> np.ndarray:
     """dq/dt [rad/s] from sampled angles: centred quadratic Savitzky–Golay derivative."""
     from scipy.signal import savgol_filter
@@ -91,7 +71,7 @@ def read_log(directory: str | Path) -> MeasuredLog:
     d = Path(directory)
     r = load_result(d)
     s = r.series
-    for key in ("t", "u", "q", "p"):
+    for key in ("t", "u", "q_meas"):
         if key not in s:
             raise ScenarioError(f"{str(d)!r}: the log has no {key!r} series")
     n = len(s["t"])
@@ -99,14 +79,13 @@ def read_log(directory: str | Path) -> MeasuredLog:
         raise ScenarioError(f"{str(d)!r}: the log has {n} samples; identification needs a recorded run")
     sc = r.scenario
     t = np.asarray(s["t"], float)
-    if "qd_meas" in s:
-        source = "rig"
-        q = np.asarray(s.get("q_meas", s["q"]), float)
-        qd = np.asarray(s["qd_meas"], float)
-        p = np.asarray(s["p"], float)
-    else:
-        source = "simulation"
-        q, qd, p = _regenerate(sc, s["q"], s["qd"], s["p"], s["q_meas"], str(d))
+    if "p_meas" not in s or "qd_meas" not in s:
+        raise ScenarioError(f"{str(d)!r}: the log has no measured velocities and pressures (qd_meas, p_meas): "
+                            f"it was written by an older hydroarm; run it again")
+    source = "rig" if "t_meas" in s else "simulation"
+    q = np.asarray(s["q_meas"], float)
+    qd = np.asarray(s["qd_meas"], float)
+    p = np.asarray(s["p_meas"], float)
     steps = np.diff(t)
     dt = float(np.median(steps))
     if not np.allclose(steps, dt, rtol=1e-6, atol=1e-9):
