@@ -25,7 +25,7 @@ except KeyboardInterrupt as _exc:
     print("hydroarm: interrupted", file=sys.stderr)
     sys.exit(128 + getattr(_exc, "signum", signal.SIGINT))
 
-COMMANDS = ("check_urdf", "scenarios", "run", "compare", "report", "play", "rig", "study")
+COMMANDS = ("check_urdf", "scenarios", "run", "compare", "report", "play", "rig", "study", "identify")
 
 
 class _Parser(argparse.ArgumentParser):
