@@ -2,7 +2,8 @@
 
 ``study.local.runs_per_min``: runs per minute on the local pool with 2 workers, pool start and
 each worker's kernel warm-up included (what a user waits for). ``study.local.speedup``: the wall
-time of the same runs with 1 worker (in this process) over 2 workers (target ≥ 1.8 on 2 cores).
+time of the same runs with 1 worker (in this process, its kernel loading included as each worker's
+is) over 2 workers (target ≥ 1.8 on 2 cores). The runs use the studies' default integrator.
 ``study.ray.overhead_pct``: Ray's ``ray.util.multiprocessing.Pool`` with 2 workers against the
 local pool with 2 workers on the same runs, in per cent of the local time (target ≤ 10 %); the
 local Ray cluster is started before the clock runs (a cluster is there before a study starts).
@@ -14,7 +15,7 @@ import tempfile
 import time
 from pathlib import Path
 
-RUNS = 8  # 4 per worker: enough that the pool start is a small part, few enough for a quick bench
+RUNS = 24  # 12 per worker: enough that each process's kernel loading (a few seconds) is a small part
 
 STUDY = f"""
 name = "bench"
@@ -41,8 +42,8 @@ def run() -> dict:
     with tempfile.TemporaryDirectory() as d:
         p = Path(d) / "bench.toml"
         p.write_text(STUDY)
+        t1 = _timed(p, 1)  # (first: this process then loads its kernels inside the timing, as a worker does)
         t2 = _timed(p, 2)
-        t1 = _timed(p, 1)
         out = {"study.local.runs_per_min": RUNS / t2 * 60.0, "study.local.speedup": t1 / t2}
         try:
             import ray
