@@ -25,6 +25,14 @@ Presets (:data:`GAIN_PRESETS`, details and evidence in docs/parameters.md, ``## 
 All presets: α = 30 [kg·m²/s], no d̂ feed-forward, the −J_a s1 cross term, PID kp = (30, 30, 20)
 [V/rad], ki = (10, 10, 5) [V/(rad·s)], kd = 0 [V·s/rad].
 
+A preset can also be a TOML file (``Gains.preset("tuned.toml")``, ``controller.preset = "tuned.toml"``
+in a scenario, as ``hydroarm tune`` writes them): ``base`` names the preset it starts from and the
+table ``[gains]`` overrides any of :data:`GAIN_KEYS` (:func:`load_preset_file`)::
+
+    base = "hydroarm"
+    [gains]
+    K2 = [420.0, 380.0, 510.0]
+
 Overrides: ``Gains.preset("paper-sim", {"lambda": [60, 60, 50], "K2": 400})`` — a scalar is
 broadcast to the three joints; unknown keys raise :class:`~hydroarm.errors.ParameterError`
 listing the valid ones; every value is validated and a bad one is named with its value.
@@ -33,14 +41,17 @@ listing the valid ones; every value is validated and a bad one is named with its
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
+from pathlib import Path
 from typing import Any
 
 from hydroarm.errors import ParameterError, ScenarioError
 from hydroarm.schema import build, field, to_dict, validate
 
-__all__ = ["CROSS_TERMS", "GAIN_KEYS", "GAIN_PRESETS", "Gains", "inner_loop_spectral_radius"]
+__all__ = ["CROSS_TERMS", "GAIN_KEYS", "GAIN_PRESETS", "Gains", "inner_loop_spectral_radius", "is_preset_file",
+           "load_preset_file"]
 
 Vec3 = tuple[float, float, float]
 
@@ -98,11 +109,15 @@ class Gains:
     # ---- construction -------------------------------------------------------------------------
     @classmethod
     def preset(cls, name: str = "paper-sim", overrides: Mapping[str, Any] | None = None) -> Gains:
-        """The named preset (:data:`GAIN_PRESETS`) with ``overrides`` (dict keys :data:`GAIN_KEYS`)."""
+        """The named preset (:data:`GAIN_PRESETS`) or preset file (:func:`load_preset_file`) with
+        ``overrides`` (dict keys :data:`GAIN_KEYS`)."""
+        if is_preset_file(name):
+            return load_preset_file(name).override(overrides)
         try:
             base = GAIN_PRESETS[name]
         except (KeyError, TypeError):
-            raise ParameterError(f"unknown gain preset {name!r}; presets: {', '.join(GAIN_PRESETS)}") from None
+            raise ParameterError(f"unknown gain preset {name!r}; presets: {', '.join(GAIN_PRESETS)} "
+                                 "or a preset file (*.toml)") from None
         return base.override(overrides)
 
     def override(self, overrides: Mapping[str, Any] | None) -> Gains:
@@ -127,6 +142,38 @@ class Gains:
 
 #: The keys accepted by :meth:`Gains.preset` / :meth:`Gains.override` (and scenario files).
 GAIN_KEYS: tuple[str, ...] = tuple(sorted(f.metadata.get("key") or f.name for f in fields(Gains)))
+
+
+def is_preset_file(name) -> bool:
+    """True when a preset name is a file path (it ends with ``.toml``) rather than a named preset."""
+    return isinstance(name, (str, os.PathLike)) and str(name).endswith(".toml")
+
+
+def load_preset_file(path) -> Gains:
+    """The gains of a preset file: the named preset ``base`` with the file's ``[gains]`` over it.
+
+    Keys besides ``base`` and ``gains`` (``controller``, ``description``, ``source``...) are notes
+    and are ignored. Raises :class:`~hydroarm.errors.ParameterError` naming the file and the bad entry."""
+    import tomllib
+
+    p = Path(path).expanduser()
+    if not p.is_file():
+        raise ParameterError(f"gain preset file {str(path)!r} does not exist")
+    try:
+        data = tomllib.loads(p.read_text())
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise ParameterError(f"gain preset file {str(p)!r}: invalid TOML: {exc}") from None
+    base = data.get("base", "hydroarm")
+    if base not in GAIN_PRESETS:
+        raise ParameterError(f"gain preset file {str(p)!r}: base = {base!r} is not a named preset; "
+                             f"presets: {', '.join(GAIN_PRESETS)}")
+    gains = data.get("gains", {})
+    if not isinstance(gains, Mapping):
+        raise ParameterError(f"gain preset file {str(p)!r}: [gains] must be a table of gain = value")
+    try:
+        return GAIN_PRESETS[base].override(gains)
+    except ParameterError as exc:
+        raise ParameterError(f"gain preset file {str(p)!r}: {exc}") from None
 
 
 def inner_loop_spectral_radius(K2: float, Gamma: float, dt: float, eta2: float = 0.0, phi2: float = 0.0) -> float:

@@ -20,7 +20,7 @@ from hydroarm.control.afbsmc import AFBSMC
 from hydroarm.control.bsmc import BSMC
 from hydroarm.control.fbsmc import FBSMC
 from hydroarm.control.gains import GAIN_PRESETS as _GAIN_PRESETS
-from hydroarm.control.gains import Gains
+from hydroarm.control.gains import Gains, is_preset_file
 from hydroarm.control.interface import Controller
 from hydroarm.control.pid import JointPID
 
@@ -55,7 +55,7 @@ def make_controller(name: str, *, arm, actuators, dt: float, preset: str = "pape
         cls = CONTROLLERS[name]
     except (KeyError, TypeError):
         raise ScenarioError(f"unknown controller {name!r}; valid controllers: {', '.join(CONTROLLERS)}") from None
-    if preset not in _GAIN_PRESETS:
+    if preset not in _GAIN_PRESETS and not is_preset_file(preset):
         raise ScenarioError(f"unknown gain preset {preset!r}; valid presets: {', '.join(PRESETS)}")
     g = Gains.preset(preset, gains)
     return cls(arm, actuators, dt, g, voltage_limit=voltage_limit)

@@ -14,7 +14,7 @@ import sys
 from hydroarm import __version__
 from hydroarm.errors import HydroarmError
 
-COMMANDS = ("check_urdf", "scenarios", "run", "compare", "report", "play", "rig", "study")
+COMMANDS = ("check_urdf", "scenarios", "run", "compare", "report", "play", "rig", "study", "tune")
 
 
 class _Parser(argparse.ArgumentParser):

@@ -184,7 +184,8 @@ class ControllerSection:
     """The controller and its nominal machine (URDF without payload, hydraulics, overrides)."""
 
     name: str = field("afbsmc", doc="controller name (hydroarm.control.CONTROLLERS)")
-    preset: str = field("hydroarm", doc="gain preset: paper-sim, paper-exp, hydroarm (docs/parameters.md)")
+    preset: str = field("hydroarm", doc="gain preset: paper-sim, paper-exp, hydroarm (docs/parameters.md), "
+                                        "or a preset file *.toml (hydroarm tune)")
     gains: dict = field(default_factory=dict, doc="gain overrides, e.g. lambda = [60, 60, 50]")
     urdf: str = field("hydroarm.urdf", doc="the controller's nominal arm model (no payload)")
     voltage_limit: float = field(15.0, gt=0.0, unit="V", doc="valve command saturation (Sec. 4)")
@@ -363,6 +364,7 @@ def load_scenario(name_or_path: str | Path, overrides: dict[str, Any] | None = N
     _check_required(data, source)
     scenario = build(Scenario, data)
     scenario = _resolve_table(scenario, _folder_of(source))
+    scenario = _resolve_preset(scenario, _folder_of(source))
     _validate_semantics(scenario)
     return scenario
 
@@ -390,6 +392,29 @@ def _resolve_table(sc: Scenario, folder: Path) -> Scenario:
     return dataclasses.replace(sc, reference=dataclasses.replace(sc.reference, table_file=str(p.resolve())))
 
 
+def _resolve_preset(sc: Scenario, folder: Path) -> Scenario:
+    """A preset file (``controller.preset = "x.toml"``) is looked up next to the scenario file, then
+    in the current folder, stored as an absolute path and loaded once here to validate it."""
+    import dataclasses
+
+    from hydroarm.control.gains import is_preset_file, load_preset_file
+    from hydroarm.errors import ParameterError
+
+    f = sc.controller.preset
+    if not is_preset_file(f):
+        return sc
+    p = Path(f).expanduser()
+    if not p.is_absolute():
+        p = next((b / p for b in (folder, Path.cwd()) if (b / p).is_file()), p)
+    if not p.is_file():
+        raise ScenarioError(f"controller.preset: {f!r} is not a file (looked in {folder} and the current folder)")
+    try:
+        load_preset_file(p)
+    except ParameterError as exc:
+        raise ScenarioError(f"controller.preset: {exc}") from None
+    return dataclasses.replace(sc, controller=dataclasses.replace(sc.controller, preset=str(p.resolve())))
+
+
 def _validate_semantics(sc: Scenario) -> None:
     """Checks that need other layers: controller name, URDF, reachability of the reference."""
     from hydroarm import control
@@ -399,7 +424,7 @@ def _validate_semantics(sc: Scenario) -> None:
         raise ScenarioError(f"controller.name: unknown controller {sc.controller.name!r}; "
                             f"valid: {', '.join(sorted(names))}")
     presets = getattr(control, "PRESETS", None)
-    if presets is not None and sc.controller.preset not in presets:
+    if presets is not None and sc.controller.preset not in presets and not sc.controller.preset.endswith(".toml"):
         raise ScenarioError(f"controller.preset: unknown preset {sc.controller.preset!r}; "
                             f"valid: {', '.join(sorted(presets))}")
     _check_machines(sc)
