@@ -50,6 +50,8 @@ def _summary(rows: list[dict], metric: str) -> dict:
 def verify(tune: Tune, out: Path, preset: Path, jobs: int | None = None, engine: str = "local",
            address: str | None = None, progress: bool = False) -> dict:
     """Base and tuned preset on the verification study and the nominal case; writes verify.json."""
+    import hashlib
+
     from hydroarm.sim import load_scenario
     from hydroarm.study import load_study, run_study
     from hydroarm.study.engine import init_worker, run_one
@@ -58,6 +60,12 @@ def verify(tune: Tune, out: Path, preset: Path, jobs: int | None = None, engine:
     v = tune.file.verify
     metric = tune.file.objective.metric
     source = verify_source(tune)
+    # verify a copy named by its content: a study case's id holds the preset's path, so a better
+    # preset found by a resumed search gets new runs instead of the old preset's rows
+    text = Path(preset).read_text()
+    preset = out / "verify-presets" / f"{hashlib.sha256(text.encode()).hexdigest()[:12]}.toml"
+    preset.parent.mkdir(exist_ok=True)
+    preset.write_text(text)
     result = {"study": source, "metric": metric, "presets": {}, "nominal": {}}
     sets = flatten_keys(v.set) if v else {}
     ctrl = tune.file.controller

@@ -1,0 +1,129 @@
+"""The search: a small tune runs on 2 cores, resumes from its storage without redoing trials, draws
+the same trials for the same seed with one worker (and with two: the outcome does not depend on the
+pool), and a resumed search equals an uninterrupted one."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import pytest
+
+optuna = pytest.importorskip("optuna", reason="hydroarm tune needs Optuna (the tune/test extras)")
+
+from hydroarm.tune import load_tune, run_tune  # noqa: E402
+from hydroarm.tune.search import open_study  # noqa: E402
+from hydroarm.tune.spec import with_trials  # noqa: E402
+
+STUDY = """
+name = "tiny"
+scenarios = ["paper-sim-sine"]
+controllers = ["afbsmc"]
+seed = 3
+[set]
+duration = 0.5
+"initial.start" = "reference"
+"payload.times" = [0.0, 0.25]
+"payload.masses" = [5.0, 30.0]
+"metrics.window" = [0.1]
+[[design]]
+grid = { "plant.flow_gain_scale" = [0.6, 1.45], "plant.bulk_modulus_scale" = [1.3] }
+[[design]]
+grid = { "plant.flow_gain_scale" = [1.2], "plant.bulk_modulus_scale" = [0.55], "payload.masses" = [[0.0, 0.0]] }
+"""
+
+TUNE = """
+name = "tiny"
+controller = "afbsmc"
+study = "study.toml"
+trials = {trials}
+seed = {seed}
+startup_trials = 3
+[objective]
+saturation = 5.0
+chattering = 0.001
+[gains.K2]
+low = 100.0
+high = 1500.0
+log = true
+per_joint = true
+joints = [1, 3]
+[gains.lambda]
+low = 0.5
+high = 1.5
+scale = true
+[gains.eta2]
+low = 0.3
+high = 3.0
+log = true
+scale = true
+"""
+
+
+def write_tune(folder: Path, trials: int = 4, seed: int = 5) -> Path:
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "study.toml").write_text(STUDY)
+    p = folder / "tune.toml"
+    p.write_text(TUNE.format(trials=trials, seed=seed))
+    return p
+
+
+def trials_of(out: Path, tune):
+    st = open_study(tune, out, create=False)
+    return [(t.number, t.state.name, dict(t.params), t.value, t.datetime_start) for t in st.trials]
+
+
+def quiet(_line: str) -> None:
+    pass
+
+
+def test_small_tune_on_two_cores_resumes_to_2n_without_redoing(tmp_path):
+    n = 4
+    tune = load_tune(write_tune(tmp_path / "t", trials=n))
+    assert len(tune.study.cases) == 3
+    out = tmp_path / "out"
+    t0 = time.perf_counter()
+    first = run_tune(tune, out, jobs=2, log=quiet)
+    assert (first.ran, first.before) == (n, 0)
+    before = trials_of(out, tune)
+    assert len(before) == n
+    again = run_tune(with_trials(tune, 2 * n), out, jobs=2, log=quiet)
+    assert (again.ran, again.before) == (n, n)
+    after = trials_of(out, tune)
+    assert len(after) == 2 * n
+    assert after[:n] == before  # the first n trials untouched: same params, values, start times
+    assert time.perf_counter() - t0 < 60.0
+    rows = (out / "history.csv").read_text().splitlines()
+    assert len(rows) == 2 * n + 1
+    assert (out / "best.toml").is_file()
+    # nothing left to do: a third run runs no trial
+    assert run_tune(with_trials(tune, 2 * n), out, jobs=2, log=quiet).ran == 0
+
+
+def test_same_seed_same_trials_and_best_with_one_worker(tmp_path):
+    n = 6
+    a = load_tune(write_tune(tmp_path / "a", trials=n, seed=7))
+    b = load_tune(write_tune(tmp_path / "b", trials=n, seed=7))
+    c = load_tune(write_tune(tmp_path / "c", trials=n, seed=8))
+    ra = run_tune(a, tmp_path / "out-a", jobs=1, log=quiet)
+    rb = run_tune(b, tmp_path / "out-b", jobs=1, log=quiet)
+    rc = run_tune(c, tmp_path / "out-c", jobs=1, log=quiet)
+    ta = [t[:4] for t in trials_of(tmp_path / "out-a", a)]
+    tb = [t[:4] for t in trials_of(tmp_path / "out-b", b)]
+    tc = [t[:4] for t in trials_of(tmp_path / "out-c", c)]
+    assert ta == tb
+    assert ra.best == rb.best and ra.best is not None
+    assert [t[2] for t in tc[1:]] != [t[2] for t in ta[1:]]  # the seed matters (trial 0 is the base preset)
+    assert rc.best is not None
+
+
+def test_resumed_search_equals_uninterrupted_and_pool_size_does_not_matter(tmp_path):
+    n = 3
+    straight = load_tune(write_tune(tmp_path / "s", trials=2 * n, seed=11))
+    run_tune(straight, tmp_path / "out-s", jobs=1, log=quiet)
+    split = load_tune(write_tune(tmp_path / "r", trials=n, seed=11))
+    run_tune(split, tmp_path / "out-r", jobs=2, log=quiet)
+    run_tune(with_trials(split, 2 * n), tmp_path / "out-r", jobs=2, log=quiet)
+    s = [t[:4] for t in trials_of(tmp_path / "out-s", straight)]
+    r = [t[:4] for t in trials_of(tmp_path / "out-r", split)]
+    assert s == r
