@@ -50,7 +50,8 @@ def test_wheel_holds_every_package_and_data_file(tmp_path):
                      "hydroarm/sim/__init__.py", "hydroarm/commands/run.py", "hydroarm/scenarios/paper-sim-sine.toml",
                      "hydroarm/control/data/fls1_gain_k1.toml", "hydroarm/control/data/fls2_gain_km.toml",
                      "hydroarm/study/engine.py", "hydroarm/studies/robustness.toml", "hydroarm/studies/speed.toml",
-                     "hydroarm/gym/__init__.py"):
+                     "hydroarm/gym/__init__.py", "hydroarm/tune/search.py", "hydroarm/tunes/afbsmc-robust.toml",
+                     "hydroarm/tunes/studies/robust-search.toml", "hydroarm/tunes/presets/afbsmc-robust.toml"):
         assert required in names, required
     # the wheel imports on its own (dependencies from this environment), away from the source tree
     site = tmp_path / "site"

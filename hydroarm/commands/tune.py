@@ -82,6 +82,7 @@ def add_parser(sub) -> None:
     p.add_argument("--preset-out", metavar="FILE", help="also write the best preset to FILE")
     p.add_argument("--report", action="store_true",
                    help="after the search, run [verify] (base vs tuned) and write report.md")
+    p.add_argument("--no-verify", action="store_true", help="with --report: skip [verify] (report the search only)")
     p.set_defaults(func=run)
 
 
@@ -115,7 +116,7 @@ def run(args) -> int:
         shutil.copyfile(out / "best.toml", dest)
         print(f"preset: {dest}")
     if args.report:
-        if tune.file.verify is not None:
+        if tune.file.verify is not None and not args.no_verify:
             res = verify(tune, out, out / "best.toml", jobs=args.jobs, engine=args.engine, address=args.address)
             t = res["presets"]["tuned"]
             print(f"verify: tuned completes {t['completed']}/{t['runs']} runs, nominal ratio "
