@@ -118,12 +118,14 @@ def test_same_seed_same_trials_and_best_with_one_worker(tmp_path):
 
 
 def test_resumed_search_equals_uninterrupted_and_pool_size_does_not_matter(tmp_path):
-    n = 3
-    straight = load_tune(write_tune(tmp_path / "s", trials=2 * n, seed=11))
+    # stopped inside the random start (3 trials): a sampler seeded once per process would draw
+    # trial 2 as it drew trial 1
+    n, total = 2, 5
+    straight = load_tune(write_tune(tmp_path / "s", trials=total, seed=11))
     run_tune(straight, tmp_path / "out-s", jobs=1, log=quiet)
     split = load_tune(write_tune(tmp_path / "r", trials=n, seed=11))
     run_tune(split, tmp_path / "out-r", jobs=2, log=quiet)
-    run_tune(with_trials(split, 2 * n), tmp_path / "out-r", jobs=2, log=quiet)
+    run_tune(with_trials(split, total), tmp_path / "out-r", jobs=2, log=quiet)
     s = [t[:4] for t in trials_of(tmp_path / "out-s", straight)]
     r = [t[:4] for t in trials_of(tmp_path / "out-r", split)]
     assert s == r
