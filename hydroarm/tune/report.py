@@ -74,7 +74,11 @@ def verify(tune: Tune, out: Path, preset: Path, jobs: int | None = None, engine:
         st = replace_file(st, controllers=(ctrl,))
         outcome = run_study(st, out / f"verify-{label}", jobs=jobs, engine=engine, address=address,
                             progress=progress)
-        result["presets"][label] = {"preset": preset_name, **_summary(outcome.rows, metric)}
+        succ = st.file.success
+        ok = sum(r.get("status") == "completed" and (r.get(succ.metric) is not None)
+                 and r[succ.metric] <= succ.threshold for r in outcome.rows)
+        result["presets"][label] = {"preset": preset_name, **_summary(outcome.rows, metric),
+                                    "success": ok, "success_rule": f"{succ.metric} <= {succ.threshold:g}"}
     nominal = v.nominal if v else "paper-sim-sine"
     nset = flatten_keys(v.nominal_set) if v else {}
     init_worker([(nominal, {**nset, "controller.name": ctrl})], ignore_sigint=False)
@@ -117,6 +121,9 @@ def _history_figure(rows: list[dict], path: Path) -> Path:
             ys.append(best)
     if xs:
         ax.step(xs, ys, where="post", color="k", lw=1.2, label="best so far")
+    norun = sum(r["state"] == "pruned" and r["value"] is None for r in rows)
+    if norun:
+        ax.plot([], [], " ", label=f"{norun} pruned before any run (not drawn)")
     ax.set_yscale("log")
     ax.set_xlabel("trial")
     ax.set_ylabel("objective")
@@ -169,12 +176,15 @@ def _heatmaps(out: Path, metric: str, px: str, py: str, path: Path) -> Path | No
     design = rows_all[0].get("design")
     xs = sorted({r[px] for r in rows_all if r.get("design") == design and r.get(px) is not None})
     ys = sorted({r[py] for r in rows_all if r.get("design") == design and r.get(py) is not None})
+    if not xs or not ys:  # the study's first design does not vary both
+        return None
     scenarios = list(dict.fromkeys(r["scenario"] for r in rows_all))
     finite = [_metric(r, metric) for r in rows_all if r.get("design") == design]
     finite = [v for v in finite if math.isfinite(v)]
-    vmax = max(finite) if finite else 1.0
+    vmax = max(finite) if finite and max(finite) > 0 else 1.0
     plt = _plt()
-    fig, axes = plt.subplots(len(scenarios), 2, figsize=(9, 2.6 * len(scenarios) + 0.6), squeeze=False)
+    fig, axes = plt.subplots(len(scenarios), 2, figsize=(9, 3.0 * len(scenarios) + 0.6), squeeze=False,
+                             layout="constrained")
     im = None
     for axrow, scen in zip(axes, scenarios, strict=True):
         for ax, (label, rows) in zip(axrow, tables.items(), strict=True):
@@ -193,7 +203,9 @@ def _heatmaps(out: Path, metric: str, px: str, py: str, path: Path) -> Path | No
             for i in range(len(ys)):
                 for j in range(len(xs)):
                     txt = "div" if div[i, j] else (f"{grid[i, j]:.2f}" if math.isfinite(grid[i, j]) else "")
-                    ax.text(j, i, txt, ha="center", va="center", fontsize=7, color="red" if div[i, j] else "w")
+                    dark = math.isfinite(grid[i, j]) and grid[i, j] > 0.5 * vmax
+                    ax.text(j, i, txt, ha="center", va="center", fontsize=7,
+                            color="red" if div[i, j] else ("w" if dark else "k"))
             ax.set_xticks(range(len(xs)), [f"{x:g}" for x in xs], fontsize=7)
             ax.set_yticks(range(len(ys)), [f"{y:g}" for y in ys], fontsize=7)
             ax.set_title(f"{label} preset — {scen}", fontsize=8)
@@ -260,9 +272,11 @@ def write_report(tune: Tune, out: Path) -> Path:
         res = json.loads(vf.read_text())
         m = res["metric"]
         lines += [f"## Base against tuned on `{Path(res['study']).name}`", "",
-                  f"| preset | runs | completed | worst {m} | median | mean |", "|---|---|---|---|---|---|"]
+                  f"| preset | runs | completed | success ({next(iter(res['presets'].values())).get('success_rule')})"
+                  f" | worst {m} | median | mean |", "|---|---|---|---|---|---|---|"]
         for label, s in res["presets"].items():
-            lines.append(f"| {label} (`{Path(s['preset']).name}`) | {s['runs']} | {s['completed']} | "
+            name = tune.file.base if label == "base" else "best.toml"
+            lines.append(f"| {label} (`{name}`) | {s['runs']} | {s['completed']} | {s.get('success', '—')} | "
                          f"{_f(s['worst'])} | {_f(s['median'])} | {_f(s['mean'])} |")
         n = res["nominal"]
         lines += ["", f"Nominal case: base {_f(n['base'].get(m))} ({n['base']['status']}), tuned "

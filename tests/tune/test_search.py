@@ -129,3 +129,40 @@ def test_resumed_search_equals_uninterrupted_and_pool_size_does_not_matter(tmp_p
     s = [t[:4] for t in trials_of(tmp_path / "out-s", straight)]
     r = [t[:4] for t in trials_of(tmp_path / "out-r", split)]
     assert s == r
+
+
+VERIFY = """
+[verify]
+nominal = "paper-sim-sine"
+nominal_set = { duration = 0.6, "initial.start" = "reference", "payload.times" = [0.0], "payload.masses" = [20.0], \
+"metrics.window" = [0.2] }
+"""
+
+
+def test_report_puts_the_best_preset_against_the_base_as_direct_runs_do(tmp_path):
+    import math
+
+    from hydroarm.sim import load_scenario, simulate
+    from hydroarm.tune import verify, write_report
+
+    p = write_tune(tmp_path / "v", trials=4, seed=2)
+    p.write_text(p.read_text() + VERIFY)
+    tune = load_tune(p)
+    out = tmp_path / "out"
+    run_tune(tune, out, jobs=1, log=quiet)
+    res = verify(tune, out, out / "best.toml", jobs=1)
+    # the nominal figures, recomputed by plain simulate() with each preset
+    nominal = {"duration": 0.6, "initial.start": "reference", "payload.times": [0.0], "payload.masses": [20.0],
+               "metrics.window": [0.2], "controller.name": "afbsmc"}
+    direct = {}
+    for label, preset in (("base", "hydroarm"), ("tuned", str(out / "best.toml"))):
+        m = simulate(load_scenario("paper-sim-sine", overrides={**nominal, "controller.preset": preset}),
+                     progress=False).metrics()
+        direct[label] = math.degrees(m["window"]["rmse_overall_rad"])
+        assert res["nominal"][label]["window_rmse_overall_deg"] == pytest.approx(direct[label], rel=1e-9)
+    assert res["nominal"]["ratio"] == pytest.approx(direct["tuned"] / direct["base"], rel=1e-9)
+    assert res["presets"]["tuned"]["runs"] == len(tune.study.cases)
+    text = write_report(tune, out).read_text()
+    for part in ("Best: trial", "objective against trials", "Base against tuned", "Nominal case"):
+        assert part in text
+    assert (out / "figures" / "history.png").is_file()
