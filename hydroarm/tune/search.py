@@ -160,7 +160,7 @@ class TuneOutcome:
 
 
 def storage_url(out: Path) -> str:
-    return f"sqlite:///{(out / DB).resolve()}"
+    return f"sqlite:///{(Path(out) / DB).resolve()}"
 
 
 def open_study(tune: Tune, out: Path, create: bool = True):
