@@ -132,7 +132,10 @@ class Tune:
 
     def search_space(self) -> dict[str, Any]:
         """Optuna parameter name -> distribution."""
-        import optuna
+        try:
+            import optuna
+        except ImportError:
+            raise HydroarmError("hydroarm tune needs Optuna: pip install 'hydroarm[tune]'") from None
 
         space = {}
         for key, gp in self.params.items():
