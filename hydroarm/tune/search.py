@@ -355,5 +355,6 @@ def _trial_line(t, k: int, n: int, best: float | None) -> str:
     state = t.state.name.lower()
     extra = f" ({t.user_attrs.get('reason')})" if t.user_attrs.get("reason") else ""
     best_s = f"{best:.4g}" if best is not None else "-"
-    return (f"trial {t.number} [{k}/{n}] {state}: objective {value:.4g} after {t.user_attrs.get('cases_run')} "
-            f"cases{extra}; best {best_s}")
+    done = t.user_attrs.get("cases_run")
+    head = f"objective {value:.4g} after {done} cases" if done else "no case run"
+    return f"trial {t.number} [{k}/{n}] {state}: {head}{extra}; best {best_s}"
