@@ -426,7 +426,7 @@ def _validate_semantics(sc: Scenario) -> None:
     presets = getattr(control, "PRESETS", None)
     if presets is not None and sc.controller.preset not in presets and not sc.controller.preset.endswith(".toml"):
         raise ScenarioError(f"controller.preset: unknown preset {sc.controller.preset!r}; "
-                            f"valid: {', '.join(sorted(presets))}")
+                            f"valid: {', '.join(sorted(presets))} or a preset file (*.toml)")
     _check_machines(sc)
     if sc.reference.type.startswith("task-") or sc.reference.type == "table":
         _check_task_reachable(sc)
