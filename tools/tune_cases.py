@@ -64,7 +64,8 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     with ProcessPoolExecutor(max_workers=args.jobs) as pool:
         list(pool.map(_run, *zip(*jobs, strict=True)))
-    lines = [f"Runs: {len(jobs)} ({args.duration or 'full-length'} s each), {time.perf_counter() - t0:.0f} s "
+    length = f"{args.duration:g} s each" if args.duration else "each scenario's full length"
+    lines = [f"Runs: {len(jobs)} ({length}), {time.perf_counter() - t0:.0f} s "
              f"on {args.jobs} workers. Tuned presets: {', '.join(f'`{p.name}`' for p in tuned.values())}.", ""]
     for case, ctrls in rep.CASES.items():
         sc = load_scenario(case)
