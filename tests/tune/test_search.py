@@ -82,7 +82,6 @@ def test_small_tune_on_two_cores_resumes_to_2n_without_redoing(tmp_path):
     tune = load_tune(write_tune(tmp_path / "t", trials=n))
     assert len(tune.study.cases) == 3
     out = tmp_path / "out"
-    t0 = time.perf_counter()
     first = run_tune(tune, out, jobs=2, log=quiet)
     assert (first.ran, first.before) == (n, 0)
     before = trials_of(out, tune)
@@ -92,12 +91,21 @@ def test_small_tune_on_two_cores_resumes_to_2n_without_redoing(tmp_path):
     after = trials_of(out, tune)
     assert len(after) == 2 * n
     assert after[:n] == before  # the first n trials untouched: same params, values, start times
-    assert time.perf_counter() - t0 < 60.0
     rows = (out / "history.csv").read_text().splitlines()
     assert len(rows) == 2 * n + 1
     assert (out / "best.toml").is_file()
     # nothing left to do: a third run runs no trial
     assert run_tune(with_trials(tune, 2 * n), out, jobs=2, log=quiet).ran == 0
+
+
+@pytest.mark.wallclock
+def test_small_tune_on_two_cores_within_a_minute(tmp_path):
+    # 8 trials x 3 cases of 0.5 s, a 2-worker pool started and stopped: the budget of a CI search
+    tune = load_tune(write_tune(tmp_path / "t", trials=8))
+    t0 = time.perf_counter()
+    outcome = run_tune(tune, tmp_path / "out", jobs=2, log=quiet)
+    assert outcome.ran == 8
+    assert time.perf_counter() - t0 < 60.0
 
 
 def test_same_seed_same_trials_and_best_with_one_worker(tmp_path):
