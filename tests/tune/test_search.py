@@ -174,3 +174,29 @@ def test_report_puts_the_best_preset_against_the_base_as_direct_runs_do(tmp_path
     for part in ("Best: trial", "objective against trials", "Base against tuned", "Nominal case"):
         assert part in text
     assert (out / "figures" / "history.png").is_file()
+
+
+DIVERGING_STUDY = STUDY + """
+[[design]]
+name = "absurd"
+grid = { "plant.flow_gain_scale" = [200.0] }
+"""
+
+
+def test_a_diverged_case_prunes_the_trial_and_runs_first_afterwards(tmp_path):
+    folder = tmp_path / "d"
+    write_tune(folder, trials=3, seed=4)
+    (folder / "study.toml").write_text(DIVERGING_STUDY)
+    tune = load_tune(folder / "tune.toml")
+    absurd = [c.case_id for c in tune.study.cases if c.design == "absurd"]
+    assert len(absurd) == 1 and tune.study.cases[-1].case_id == absurd[0]  # last in the study's order
+    run_tune(tune, tmp_path / "out", jobs=1, log=quiet)
+    st = open_study(tune, tmp_path / "out", create=False)
+    first, *later = st.trials
+    # trial 0 meets the diverging case last (no history yet): pruned there, after every case
+    assert first.state.name == "PRUNED" and first.user_attrs["reason"].startswith("diverged: case " + absurd[0])
+    assert first.user_attrs["cases_run"] == len(tune.study.cases)
+    for t in later:  # afterwards it runs first and stops the trial at once
+        assert t.state.name == "PRUNED" and t.user_attrs["cases_run"] == 1
+        assert list(t.user_attrs["cases"]) == absurd
+    assert (tmp_path / "out" / "best.toml").exists() is False  # no trial completed: no preset
