@@ -1,6 +1,7 @@
 """The search: a small tune runs on 2 cores, resumes from its storage without redoing trials, draws
-the same trials for the same seed with one worker (and with two: the outcome does not depend on the
-pool), and a resumed search equals an uninterrupted one."""
+the same trials for the same seed with one worker (and with two, or on Ray: the outcome does not
+depend on the pool), a resumed search equals an uninterrupted one, a diverged case prunes its
+trial, and the report's nominal figures match direct runs."""
 
 from __future__ import annotations
 
@@ -200,3 +201,16 @@ def test_a_diverged_case_prunes_the_trial_and_runs_first_afterwards(tmp_path):
         assert t.state.name == "PRUNED" and t.user_attrs["cases_run"] == 1
         assert list(t.user_attrs["cases"]) == absurd
     assert (tmp_path / "out" / "best.toml").exists() is False  # no trial completed: no preset
+
+
+def test_ray_pool_gives_the_local_history(tmp_path):
+    ray = pytest.importorskip("ray", reason="Ray is in the test extra; this test needs it installed")
+    ray.init(address="local", num_cpus=2, include_dashboard=False, _node_ip_address="127.0.0.1",
+             object_store_memory=80 * 1024 * 1024, log_to_driver=False)
+    try:
+        tune = load_tune(write_tune(tmp_path / "t", trials=3, seed=9))
+        run_tune(tune, tmp_path / "ray", jobs=2, engine="ray", log=quiet)
+    finally:
+        ray.shutdown()
+    run_tune(tune, tmp_path / "local", jobs=1, log=quiet)
+    assert [t[:4] for t in trials_of(tmp_path / "ray", tune)] == [t[:4] for t in trials_of(tmp_path / "local", tune)]
