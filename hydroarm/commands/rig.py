@@ -6,7 +6,8 @@
   the rig a TOML describes (or a shipped one: bench, virtual, sim), logged to a result folder.
 - ``hydroarm rig check RIG_TOML``: validate a rig TOML and print its channel table.
 
-Exit codes of ``run``: 0 completed, 1 stopped by a safety limit or the watchdog, or a rig fault,
+Exit codes of ``run``: 0 completed, 1 stopped by a safety limit or the watchdog, a rig fault, or more
+missed deadlines than ``safety.max_missed_deadlines_pct`` (status ``degraded``),
 130 SIGINT, 143 SIGTERM, 2 a user error (bad file, unknown name).
 """
 
@@ -53,7 +54,9 @@ def add_parser(sub) -> None:
     r = rs.add_parser("run", help="run a scenario's controller on a rig, in real time")
     r.add_argument("rig_toml", metavar="RIG_TOML", help="rig TOML file, or a shipped config: bench, virtual, sim")
     r.add_argument("--scenario", required=True, help="scenario (reference, controller gains, payload schedule)")
-    r.add_argument("--controller", default=None, help="controller name (default: the scenario's)")
+    r.add_argument("--controller", default=None,
+                   help="controller: built-in, registered, or module:Class from the current folder "
+                        "(default: the scenario's)")
     r.add_argument("--duration", type=positive_float_arg, default=None, metavar="S",
                    help="trajectory duration (default: the scenario's)")
     r.add_argument("--approach", type=float, default=None, metavar="S",
@@ -163,6 +166,9 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="hydroarm")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     add_parser(sub)
+    from hydroarm.commands._common import add_cwd_to_path
+
+    add_cwd_to_path()
     args = parser.parse_args(["rig", *(sys.argv[1:] if argv is None else argv)])
     try:
         return int(args.func(args) or 0)

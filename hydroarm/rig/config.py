@@ -189,6 +189,9 @@ class SimSection:
     velocity_cutoff_hz: float = field(40.0, gt=0.0, unit="Hz", doc="velocity estimate low-pass")
     start_at_limits: bool = field(False, doc="start at rest at the mechanical limits, like the bench "
                                              "(else at the scenario's initial state)")
+    sensors: str = field("bench", choices=("bench", "scenario"),
+                         doc="SimRig's sensor model: the bench's (encoders zeroed at the limits, ADC, estimated "
+                             "velocity: the fields above) or the scenario's [sensors], as the simulator measures")
 
     def __post_init__(self) -> None:
         lo, hi = self.pressure_range_bar
@@ -211,6 +214,8 @@ class SafetySection:
     slew_limit_v_per_s: float = field(5000.0, gt=0.0, unit="V/s", doc="commands are rate-limited to this")
     watchdog_periods: int = field(50, ge=1, doc="stop after this many periods without a fresh measurement")
     late_periods: int = field(20, ge=1, doc="stop after this many consecutive late computes")
+    max_missed_deadlines_pct: float = field(5.0, ge=0.0, le=100.0, unit="%",
+                                            doc="a run missing more of its deadlines ends 'degraded' (exit 1)")
 
     def __post_init__(self) -> None:
         for i, (lo, hi) in enumerate(zip(self.soft_lower_deg, self.soft_upper_deg, strict=True)):

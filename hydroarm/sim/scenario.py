@@ -18,8 +18,10 @@ from typing import Any
 
 from hydroarm.errors import ScenarioError
 from hydroarm.schema import apply_overrides, build, field, to_dict
+from hydroarm.sim.plant import DEFAULT_ATOL, DEFAULT_RTOL, INTEGRATORS
 
-__all__ = ["ArmSection", "ControllerSection", "InitialState", "MetricsSection", "PayloadSchedule", "PlantSection",
+__all__ = ["ArmSection", "ControllerSection", "InitialState", "IntegratorSection", "MetricsSection", "PayloadSchedule",
+           "PlantSection",
            "ReferenceSection", "Scenario", "SensorSection", "builtin_scenarios", "load_scenario"]
 
 SCENARIO_DIR = Path(__file__).resolve().parents[1] / "scenarios"
@@ -58,6 +60,32 @@ class PlantSection:
     joint1: dict = field(default_factory=dict, doc=_HYD_DOC.format("joint1"))
     joint2: dict = field(default_factory=dict, doc=_HYD_DOC.format("joint2"))
     joint3: dict = field(default_factory=dict, doc=_HYD_DOC.format("joint3"))
+
+
+@dataclass(frozen=True)
+class IntegratorSection:
+    """How the plant is integrated over each control period (docs/integration.md). The
+    tolerances apply to the error-controlled methods only; rk4 steps dt_plant."""
+
+    method: str = field("rk4", choices=INTEGRATORS,
+                        doc="rk4: classic RK4 at dt_plant (the paper); dopri5, bs3, dop853: error-controlled, per hold")
+    rtol: float = field(DEFAULT_RTOL, gt=0.0, lt=1.0, doc="relative tolerance")
+    atol_angle_rad: float = field(DEFAULT_ATOL["angle"], gt=0.0, unit="rad", doc="absolute tolerance, joint angles")
+    atol_velocity_rad_s: float = field(DEFAULT_ATOL["velocity"], gt=0.0, unit="rad/s",
+                                       doc="absolute tolerance, joint velocities")
+    atol_pressure_Pa: float = field(DEFAULT_ATOL["pressure"], gt=0.0, unit="Pa",
+                                    doc="absolute tolerance, chamber pressures")
+    atol_spool_V: float = field(DEFAULT_ATOL["spool"], gt=0.0, unit="V",
+                                doc="absolute tolerance, spool positions (× ω_v on their rates)")
+    max_step: float = field(1e-3, gt=0.0, unit="s", doc="largest step (a step never crosses a control sample)")
+    stop_events: bool = field(True, doc="locate end-stop contacts (and turns inside a stop) instead of stepping across")
+    step_controller: str = field("pi", choices=("pi", "elementary"), doc="step-size controller")
+
+    @property
+    def atol(self) -> dict:
+        """Absolute tolerances per state kind, as :meth:`hydroarm.sim.plant.Plant.set_integrator` takes them."""
+        return {"angle": self.atol_angle_rad, "velocity": self.atol_velocity_rad_s,
+                "pressure": self.atol_pressure_Pa, "spool": self.atol_spool_V}
 
 
 @dataclass(frozen=True)
@@ -183,7 +211,7 @@ class MetricsSection:
 class ControllerSection:
     """The controller and its nominal machine (URDF without payload, hydraulics, overrides)."""
 
-    name: str = field("afbsmc", doc="controller name (hydroarm.control.CONTROLLERS)")
+    name: str = field("afbsmc", doc="controller: built-in (hydroarm.control.CONTROLLERS), registered, or module:Class")
     preset: str = field("hydroarm", doc="gain preset: paper-sim, paper-exp, hydroarm (docs/parameters.md), "
                                         "or a preset file *.toml (hydroarm tune)")
     gains: dict = field(default_factory=dict, doc="gain overrides, e.g. lambda = [60, 60, 50]")
@@ -231,6 +259,7 @@ class Scenario:
     controller: ControllerSection = field(default_factory=ControllerSection)
     sensors: SensorSection = field(default_factory=SensorSection)
     metrics: MetricsSection = field(default_factory=MetricsSection)
+    integrator: IntegratorSection = field(default_factory=IntegratorSection)
 
     def __post_init__(self) -> None:
         ratio = self.dt_control / self.dt_plant
@@ -419,15 +448,18 @@ def _validate_semantics(sc: Scenario) -> None:
     """Checks that need other layers: controller name, URDF, reachability of the reference."""
     from hydroarm import control
 
-    names = getattr(control, "CONTROLLERS", None)
-    if names is not None and sc.controller.name not in names:
-        raise ScenarioError(f"controller.name: unknown controller {sc.controller.name!r}; "
-                            f"valid: {', '.join(sorted(names))}")
+    try:
+        control.resolve_controller(sc.controller.name)  # built-in, registered or module:Class
+    except ScenarioError as exc:
+        raise ScenarioError(f"controller.name: {exc}") from None
     presets = getattr(control, "PRESETS", None)
     if presets is not None and sc.controller.preset not in presets and not sc.controller.preset.endswith(".toml"):
         raise ScenarioError(f"controller.preset: unknown preset {sc.controller.preset!r}; "
                             f"valid: {', '.join(sorted(presets))} or a preset file (*.toml)")
     _check_machines(sc)
+    from hydroarm.sim.result import check_memory
+
+    check_memory(sc)  # before anything allocates a sample per control period
     if sc.reference.type.startswith("task-") or sc.reference.type == "table":
         _check_task_reachable(sc)
     _check_limits(sc)

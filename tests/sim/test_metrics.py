@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from hydroarm.sim.metrics import compute_metrics, metrics_table, recovery_time
+from hydroarm.sim.metrics import compute_metrics, metrics_table
 from hydroarm.sim.result import SERIES, Result
 
 
@@ -35,31 +35,19 @@ def test_rmse_max_and_chattering_closed_forms():
     assert m["observer_error_rms_Nm"] is None  # no observer
 
 
-def test_recovery_time_is_the_half_decay_time():
-    """e = A e^{−t/τ} on each joint: ‖e‖'s moving RMS halves τ ln 2 after its peak (at the start);
-    the window's length shifts the reported time by the window (end of the first halved window)."""
-    dt, tau = 1e-3, 0.2
-    t = np.arange(5000) * dt
-    e = np.column_stack([0.01 * np.exp(-t / tau)] * 3)
-    rec = recovery_time(t, e, window=50, search=2000)
-    assert abs(rec - (tau * np.log(2) + 0.05)) < 0.003, rec
-    # a bump that peaks later: measured from its peak on, reported from the change
-    bump = np.column_stack([np.where(t < 0.5, 0.02 * t, 0.01 * np.exp(-(t - 0.5) / tau))] * 3)
-    rec2 = recovery_time(t, bump, window=50, search=2000)
-    assert abs(rec2 - (0.5 + tau * np.log(2) + 0.05)) < 0.03, rec2
-    growing = np.column_stack([0.01 * t] * 3)  # peaks at the end of the search and never halves
-    assert np.isnan(recovery_time(t, growing, window=50, search=5000))
-
-
 def test_segments_follow_the_payload_schedule():
     n = 3000
     payload = np.where(np.arange(n) < 1000, 5.0, 20.0)
-    e = np.zeros((n, 3))
+    e = np.full((n, 3), 1e-3)
     e[1000:1100, 1] = 0.05  # a bump right after the change
     m = compute_metrics(fake_result(e, payload=payload))
     assert [s["payload_kg"] for s in m["segments"]] == [5.0, 20.0]
     assert np.isclose(m["segments"][1]["peak_error_after_change_rad"][1], 0.05)
-    assert 0.09 < m["segments"][1]["recovery_time_s"] < 0.16  # the bump lasts 0.1 s, window 0.05 s
+    assert np.isclose(m["segments"][1]["error_before_change_rms_rad"], np.sqrt(3) * 1e-3)
+    # 2 s after the change (dt 1e-3, 2000 samples): 100 with ‖e‖² = 2e-6 + 0.05², 1900 with 3e-6
+    expect = np.sqrt((100 * (2e-6 + 0.05**2) + 1900 * 3e-6) / 2000)
+    assert np.isclose(m["segments"][1]["error_after_change_rms_rad"], expect)
+    assert "recovery_time_s" not in m["segments"][1]
 
 
 def test_window_rmse_and_max_against_closed_forms():

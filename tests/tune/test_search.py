@@ -180,7 +180,7 @@ def test_report_puts_the_best_preset_against_the_base_as_direct_runs_do(tmp_path
 DIVERGING_STUDY = STUDY + """
 [[design]]
 name = "absurd"
-grid = { "plant.flow_gain_scale" = [200.0] }
+grid = { "integrator.method" = ["rk4"], "plant.bulk_modulus_scale" = [40.0] }  # a stiff oil column past RK4's limit
 """
 
 
