@@ -272,16 +272,17 @@ def _compare_results(out, names):
 
 
 def test_compare_stops_promptly_and_runs_no_more_controllers(tmp_path):
-    """Ctrl-C in a terminal reaches the whole process group. Runs of 120 s: the two running at the
-    interrupt save partial results, the two pending never start, and the old table is gone."""
+    """Ctrl-C in a terminal reaches the whole process group. Runs of 300 s (20 s of computing each
+    on an idle machine): the two running at the interrupt save partial results, the two pending
+    never start, and the old table is gone."""
     out = tmp_path / "cmp"
     out.mkdir()
     (out / "metrics.json").write_text("{}")  # an earlier comparison's table
     names = ["pid", "bsmc", "fbsmc", "afbsmc"]
-    proc = _start(["compare", "paper-sim-sine", "--set", "duration=120", "--out", str(out), "--jobs", "2"],
+    proc = _start(["compare", "paper-sim-sine", "--set", "duration=300", "--out", str(out), "--jobs", "2"],
                   start_new_session=True)
     _wait_for_line(proc.stdout, "running", timeout=60)
-    time.sleep(10.0)  # the workers past loading their kernels (3–5 s on a loaded 2-core machine)
+    time.sleep(8.0)  # the workers past loading their kernels (3–5 s on a loaded 2-core machine)
     os.killpg(proc.pid, signal.SIGINT)
     t0 = time.monotonic()
     _, err = proc.communicate(timeout=60)

@@ -24,7 +24,7 @@ def test_a_run_too_long_for_memory_is_one_line_with_its_size():
     assert len(lines) == 1 and "Traceback" not in proc.stderr, proc.stderr
     need = log_bytes(int(1e12))
     assert "needs about" in lines[0] and "available" in lines[0]
-    assert f"{need / 1e12:.3g} TB" in lines[0], lines[0]  # 744 B per sample: 744 TB
+    assert f"{need / 1e15:.3g} PB" in lines[0], lines[0]  # 1.65 kB per sample: 1.65 PB
 
 
 def test_log_bytes_counts_every_logged_series():
