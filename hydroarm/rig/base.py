@@ -65,6 +65,13 @@ class Rig(abc.ABC):
         """Release the bench's resources (the safe command has been written)."""
 
     # ---- shared behaviour -----------------------------------------------------------------
+    def read_before(self, deadline: float, busy: bool = True) -> Measurement:
+        """:meth:`read`, for a loop whose next deadline is ``deadline`` (``time.perf_counter``):
+        a rig whose samples arrive on their own clock (the virtual rig) waits for this period's
+        sample until shortly before it, by polling (``busy``) or in the kernel. By default the
+        same as :meth:`read`."""
+        return self.read()
+
     def write(self, volts) -> None:
         """Command the three valves [V] (controller units; each rig maps them to its outputs)."""
         u = np.asarray(volts, dtype=np.float64)

@@ -7,7 +7,8 @@ name the dotted path and the bad value (``nidaq.valves[1].scale: must be != 0``)
 
 ``kind`` picks the rig: ``"nidaq"`` (:class:`~hydroarm.rig.nidaq.NidaqRig`, the paper's PCIe-6363
 bench), ``"udp"`` (:class:`~hydroarm.rig.udp.UdpRig`, a virtual rig in another process) or
-``"sim"`` (:class:`~hydroarm.rig.sim_rig.SimRig`, the plant in this process). ``[safety]`` and
+``"sim"`` (:class:`~hydroarm.rig.sim_rig.SimRig`, the plant in this process). ``[safety]``,
+``[pacing]`` (how the loop waits for its deadlines: :class:`~hydroarm.rig.timing.Pacing`) and
 ``[log]`` apply to every kind.
 
 Channel tables (valves, encoders, pressures) raise :class:`~hydroarm.errors.ParameterError` on a
@@ -31,10 +32,12 @@ from typing import Any
 import numpy as np
 
 from hydroarm.errors import ParameterError, ScenarioError
+from hydroarm.rig.timing import PACING_MODES, Pacing
 from hydroarm.schema import apply_overrides, build, field
 
-__all__ = ["CONFIG_DIR", "EncoderChannel", "LogSection", "NidaqSection", "PressureChannel", "RigConfig",
-           "SafetySection", "SimSection", "UdpSection", "ValveChannel", "builtin_rig_configs", "load_rig_config"]
+__all__ = ["CONFIG_DIR", "EncoderChannel", "LogSection", "NidaqSection", "PacingSection", "PressureChannel",
+           "RigConfig", "SafetySection", "SimSection", "UdpSection", "ValveChannel", "builtin_rig_configs",
+           "load_rig_config"]
 
 CONFIG_DIR = Path(__file__).resolve().parent / "configs"
 RIG_KINDS = ("nidaq", "udp", "sim")
@@ -166,7 +169,11 @@ class UdpSection:
     host: str = field("127.0.0.1", doc="the virtual rig's address: loopback only")
     port: int = field(15700, ge=1, le=65535)
     connect_timeout_s: float = field(5.0, gt=0.0, le=60.0, unit="s", doc="wait for the rig's INFO reply")
-    read_wait_ms: float = field(0.3, ge=0.0, le=5.0, unit="ms", doc="longest wait for a state in read()")
+    read_wait_ms: float = field(0.3, ge=0.0, le=5.0, unit="ms",
+                                doc="longest wait for a new state in a read outside the paced loop")
+    read_margin_ms: float = field(0.3, ge=0.0, le=100.0, unit="ms",
+                                  doc="in the loop a read polls for this period's state until this long before "
+                                      "the next deadline (the controller and the write get the rest)")
     velocity_cutoff_hz: float = field(40.0, gt=0.0, unit="Hz", doc="velocity estimate low-pass")
 
     def __post_init__(self) -> None:
@@ -214,6 +221,9 @@ class SafetySection:
     slew_limit_v_per_s: float = field(5000.0, gt=0.0, unit="V/s", doc="commands are rate-limited to this")
     watchdog_periods: int = field(50, ge=1, doc="stop after this many periods without a fresh measurement")
     late_periods: int = field(20, ge=1, doc="stop after this many consecutive late computes")
+    watchdog_grace_s: float = field(0.5, ge=0.0, le=60.0, unit="s",
+                                    doc="the watchdog counts but does not stop the run during its first seconds "
+                                        "(a VM stall at start-up); the safety limits apply from the start")
     max_missed_deadlines_pct: float = field(5.0, ge=0.0, le=100.0, unit="%",
                                             doc="a run missing more of its deadlines ends 'degraded' (exit 1)")
 
@@ -222,6 +232,26 @@ class SafetySection:
             if not lo < hi:
                 raise ScenarioError(f"safety: joint {i + 1} soft_lower_deg = {lo:g} is not below "
                                     f"soft_upper_deg = {hi:g} [deg]")
+
+
+@dataclass(frozen=True)
+class PacingSection:
+    """How the loop waits for its deadlines (:class:`hydroarm.rig.timing.Pacing`, docs/rig.md)."""
+
+    mode: str = field("hybrid", choices=PACING_MODES,
+                      doc="sleep (shares the CPU), hybrid (sleep, then spin the last spin_ms), spin (a dedicated "
+                          "core: affinity, SCHED_FIFO, locked memory where the OS allows)")
+    spin_ms: float = field(0.2, ge=0.0, le=100.0, unit="ms", doc="hybrid: spin this long before each deadline")
+    yield_us: float = field(50.0, ge=0.0, le=500.0, unit="us",
+                            doc="spin: CPU time given back each period (ordinary tasks on the core run then "
+                                "instead of in one ~50 ms block a second)")
+    cpu: int = field(-1, ge=-1, le=4095, doc="spin: the CPU the loop is pinned to (-1: the last one it may use)")
+    rt_priority: int = field(50, ge=0, le=99, doc="spin: SCHED_FIFO priority where allowed (0: normal scheduler)")
+    lock_memory: bool = field(True, doc="spin: lock the process's memory (mlockall) where allowed")
+
+    def to_pacing(self) -> Pacing:
+        return Pacing(self.mode, spin_s=self.spin_ms * 1e-3, yield_s=self.yield_us * 1e-6, cpu=self.cpu,
+                      rt_priority=self.rt_priority, lock_memory=self.lock_memory)
 
 
 @dataclass(frozen=True)
@@ -239,6 +269,7 @@ class RigConfig:
     kind: str = field("sim", choices=RIG_KINDS)
     rate_hz: float = field(1000.0, gt=0.0, le=10000.0, unit="Hz", doc="control loop rate")
     safety: SafetySection = field(default_factory=SafetySection)
+    pacing: PacingSection = field(default_factory=PacingSection)
     log: LogSection = field(default_factory=LogSection)
     nidaq: NidaqSection = field(default_factory=NidaqSection)
     udp: UdpSection = field(default_factory=UdpSection)

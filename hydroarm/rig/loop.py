@@ -1,12 +1,15 @@
 """The real-time control loop: one rig, one controller, a fixed rate, and a safe end every time.
 
 ``run_loop(rig, controller, reference, rate_hz=1000, duration=…)`` runs period k at the absolute
-deadline ``t0 + k·T`` (:class:`~hydroarm.rig.timing.Pacer`: sleep, then spin the last 0.2 [ms];
-no drift). Each period:
+deadline ``t0 + k·T`` (:class:`~hydroarm.rig.timing.Pacer`; no drift), waiting the way its
+``pacing`` says (:class:`~hydroarm.rig.timing.Pacing`: ``"sleep"``, ``"hybrid"`` — sleep, then
+spin the last 0.2 [ms], the default — or ``"spin"``, a dedicated core). Each period:
 
 1. wait for the deadline (``clock = "wall"``), or for the rig's next sample (``"rig"``: the read
    blocks on the hardware clock), or not at all (``"simulated"`` without ``realtime``);
-2. ``read()`` the rig; 3. ``controller.update(t_k, measurement, reference_k)``, through the
+2. read the rig (on a wall clock :meth:`~hydroarm.rig.base.Rig.read_before` the next deadline:
+   a virtual rig's state that has not arrived yet is waited for, up to shortly before it);
+3. ``controller.update(t_k, measurement, reference_k)``, through the
    closed-loop step the simulator uses (:class:`hydroarm.sim.step.ControlStep`: the command is
    checked and written with the diagnostics into the log row, whose columns
    :data:`~hydroarm.sim.step.LOG_COLUMNS` derives from the simulator's schema);
@@ -36,9 +39,8 @@ from __future__ import annotations
 
 import gc
 import math
-import os
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -47,7 +49,7 @@ from hydroarm.control.interface import Reference
 from hydroarm.errors import HydroarmError, ParameterError, RigError
 from hydroarm.rig.safety import SafetyLimits, SafetyMonitor, Watchdog
 from hydroarm.rig.signals import StopSignals
-from hydroarm.rig.timing import Pacer, realtime_priority, timing_summary
+from hydroarm.rig.timing import Pacing, engage_pacing, timing_summary
 from hydroarm.sim.step import LOG_COLUMNS, ControlStep, Layout, ee_positions
 
 __all__ = ["LOG_COLUMNS", "LoopReport", "run_loop"]  # LOG_COLUMNS: hydroarm.sim.step
@@ -91,6 +93,12 @@ class LoopReport:
                          f"wake late p99 {tm['wake_late_p99_us']:.1f} [us]; period jitter std "
                          f"{tm['period_jitter_std_us']:.1f} max {tm['period_jitter_max_us']:.1f} [us]")
             lines.append(f"missed deadlines {tm['missed_deadlines']} ({tm['missed_deadlines_pct']:.3f} [%])")
+        pc = tm.get("pacing")
+        if pc:
+            stale = (self.watchdog or {}).get("stale_reads", 0)
+            lines.append(f"pacing {pc['describe']}: missed {tm['missed_deadlines_pct']:.2f} [%], stale reads "
+                         f"{100.0 * stale / max(self.samples, 1):.2f} [%], compute p99 "
+                         f"{tm['compute_p99_us']:.0f} [us]")
         wd = self.watchdog
         if wd:
             lines.append(f"stale reads {wd['stale_reads']} (longest run {wd['max_consecutive_stale']}), late periods "
@@ -135,23 +143,6 @@ class _ReferenceSource:
         return Reference(self.table[0][i], self.table[1][i], self.table[2][i])
 
 
-def _current_scheduler():
-    try:
-        return os.sched_getscheduler(0), os.sched_getparam(0).sched_priority
-    except (AttributeError, OSError):
-        return None
-
-
-def _restore_scheduler(before) -> None:
-    if before is None:
-        return
-    try:
-        if (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority) != before:
-            os.sched_setscheduler(0, before[0], os.sched_param(before[1]))
-    except (AttributeError, OSError):
-        pass
-
-
 def _warm_up(rig, controller, ref, monitor, n: int = 50) -> None:
     """Run the controller and the safety check ``n`` times on one measurement (first calls of
     compiled code can take milliseconds); the rig is read once and never written."""
@@ -168,7 +159,7 @@ def run_loop(rig, controller, reference, *, rate_hz: float = 1000.0, duration: f
              scenario=None, payload_kg=None, arm=None, viz=None, realtime: bool | None = None,
              handle_signals: bool = True, stop_event=None, chunk_s: float = 1.0, meta: dict | None = None,
              files: dict[str, str] | None = None, warmup: int = 50, rt_priority: int | None = None,
-             spin_s: float = 2e-4) -> LoopReport:
+             spin_s: float = 2e-4, pacing: Pacing | str | None = None) -> LoopReport:
     """Run ``controller`` on ``rig`` at ``rate_hz`` for ``duration`` [s] (or ``samples`` periods).
 
     ``reference``: a :class:`~hydroarm.control.Reference` to hold, a table ``(q_d, qd_d, qdd_d)``
@@ -182,11 +173,13 @@ def run_loop(rig, controller, reference, *, rate_hz: float = 1000.0, duration: f
     ``"simulated"`` rig to wall time (default False; wall- and rig-clocked rigs are always paced).
     ``stop_event``: a ``threading.Event`` that stops the run like SIGINT. ``warmup``: controller
     updates on the first measurement before the run (compiles kernels, fills caches), followed by
-    ``controller.reset()``; nothing is written to the rig. ``rt_priority``: run the loop under
-    SCHED_FIFO at this priority where the OS allows it (restored after; see
-    :func:`hydroarm.rig.timing.realtime_priority`). ``spin_s``: busy-wait this long before each
-    deadline instead of sleeping (longer keeps the CPU's caches warm for the controller, at the
-    cost of CPU time).
+    ``controller.reset()``; nothing is written to the rig. ``pacing``: how the loop waits, a
+    :class:`~hydroarm.rig.timing.Pacing` or a mode name (``"sleep"``, ``"hybrid"``, ``"spin"``;
+    default hybrid with ``spin_s``); what the OS granted and the mode that ran are in
+    ``report.timing["pacing"]``. ``rt_priority``: run the loop under SCHED_FIFO at this priority
+    where the OS allows it, in any mode (restored after; see
+    :func:`hydroarm.rig.timing.engage_pacing`). ``spin_s``: the hybrid mode's busy-wait before
+    each deadline (longer keeps the CPU's caches warm for the controller, at the cost of CPU time).
     """
     rate_hz = float(rate_hz)
     if not (math.isfinite(rate_hz) and rate_hz > 0.0):
@@ -203,12 +196,15 @@ def run_loop(rig, controller, reference, *, rate_hz: float = 1000.0, duration: f
         raise ParameterError(f"controller period dt = {controller.dt:g} [s] differs from the loop period "
                              f"{T:g} [s] (rate_hz = {rate_hz:g})")
     limits = limits or SafetyLimits.default()
+    if pacing is None or isinstance(pacing, str):
+        pacing = Pacing(pacing or "hybrid", spin_s=spin_s)
     ref_at = _ReferenceSource(reference, T)
     if payload_kg is None and scenario is not None:
         payload_kg = scenario.payload.mass_at
     pay = payload_kg if callable(payload_kg) else (lambda t, m=float(payload_kg or 0.0): m)
     monitor = SafetyMonitor(limits, T)
-    watchdog = Watchdog(T, limits.watchdog_periods, limits.late_periods)
+    watchdog = Watchdog(T, limits.watchdog_periods, limits.late_periods,
+                        grace_periods=int(round(limits.watchdog_grace * rate_hz)))
     opened_here = not rig.is_open
     if opened_here:
         rig.open()
@@ -258,12 +254,13 @@ def run_loop(rig, controller, reference, *, rate_hz: float = 1000.0, duration: f
     missed = 0
     i = 0  # periods executed
     k = 0  # period index (time t_k = k·T)
-    pacer = Pacer(T, spin_s=spin_s)
+    busy_read = pacing.busy_read
     gc_was_enabled = gc.isenabled()
     gc.collect()
     gc.disable()
-    sched_before = _current_scheduler()
-    scheduler = realtime_priority(rt_priority)
+    paced_by = engage_pacing(pacing, rt_priority)  # affinity, scheduler, memory lock: restored below
+    pacer = replace(pacing, mode=paced_by.mode).pacer(T)
+    wall_read = paced and not rig_paced and rig.clock == "wall"
     wall0 = time.perf_counter()
     prev_read = None
     with StopSignals(handle_signals) as sig:
@@ -292,7 +289,7 @@ def run_loop(rig, controller, reference, *, rate_hz: float = 1000.0, duration: f
                     status = "stopped"
                     reason = f"{sig.received or 'stop requested'} at t = {k * T:.3f} [s]"
                     break
-                m = rig.read()
+                m = rig.read_before(pacer.deadline(k + 1), busy_read) if wall_read else rig.read()
                 fresh = rig.fresh
                 t_read = time.perf_counter()
                 if rig_paced:  # the read waited for the hardware clock: that is the wake-up
@@ -364,7 +361,7 @@ def run_loop(rig, controller, reference, *, rate_hz: float = 1000.0, duration: f
             pending_exc = exc
         finally:
             wall = time.perf_counter() - wall0
-            _restore_scheduler(sched_before)
+            paced_by.restore()
             if gc_was_enabled:
                 gc.enable()
             rig.safe_stop()
@@ -389,7 +386,8 @@ def run_loop(rig, controller, reference, *, rate_hz: float = 1000.0, duration: f
                     "error_source": "measured q − q_d"}
     report = LoopReport(status=status, reason=reason, samples=i, periods=max(elapsed, i), rate_hz=rate_hz,
                         clock=rig.clock, paced=paced or rig_paced, wall_s=wall, safe=safe,
-                        timing=dict(timing, scheduler=scheduler),
+                        timing=dict(timing, scheduler=paced_by.scheduler,
+                                    pacing=dict(paced_by.to_dict(), describe=paced_by.describe())),
                         watchdog=watchdog.stats(), safety=monitor.stats(), rig=rig_stats, tracking=tracking,
                         log_dir=str(log.directory) if log is not None else None)
     if log is not None:

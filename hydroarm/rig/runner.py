@@ -122,6 +122,7 @@ def run_rig(rig_config: str | Path | RigConfig, scenario_name: str, controller=N
             report = run_loop(rig, controller, ref, rate_hz=config.rate_hz, samples=len(ref[0]), limits=limits,
                             log_dir=out, scenario=scenario, payload_kg=payload, arm=arm, viz=feed,
                             realtime=realtime, chunk_s=config.log.chunk_s, rt_priority=rt_priority,
+                            pacing=config.pacing.to_pacing(),
                             meta={"rig_config": config.name, "rig_kind": config.kind, "approach_s": approach_s,
                                   "scenario": scenario.name},
                             files={"rig.toml": config.to_toml()})

@@ -13,7 +13,10 @@
 
 :class:`Watchdog` stops the run when the rig brings no fresh measurement for ``stale_periods``
 periods in a row, or the compute is late (past its period) ``late_periods`` times in a row, or
-the loop stalls for that many periods at once.
+the loop stalls for that many periods at once. During its first ``grace_periods`` (the rig
+TOML's ``safety.watchdog_grace_s``) it counts but does not stop: a virtual machine can stall a
+just-started loop for tens of milliseconds. A run of stale or late periods that goes on past the
+grace period stops the run at once if it is already past its bound.
 
 Reasons are one line with the values and units, e.g.
 ``safety: joint 2 angle 115.3 [deg] above its soft limit 115 [deg]``.
@@ -57,6 +60,7 @@ class SafetyLimits:
     slew_limit: float = 5000.0  # [V/s] rate limit
     watchdog_periods: int = 50  # [periods] without a fresh measurement
     late_periods: int = 20  # [periods] of consecutive late computes
+    watchdog_grace: float = 0.5  # [s] at the start: the watchdog counts, does not stop
 
     def __post_init__(self) -> None:
         put = object.__setattr__
@@ -71,6 +75,10 @@ class SafetyLimits:
             if not (math.isfinite(v) and v > 0.0):
                 raise ParameterError(f"SafetyLimits.{name} must be finite and > 0, got {v!r}")
             put(self, name, v)
+        g = float(self.watchdog_grace)
+        if not (math.isfinite(g) and g >= 0.0):
+            raise ParameterError(f"SafetyLimits.watchdog_grace must be finite and >= 0 [s], got {g!r}")
+        put(self, "watchdog_grace", g)
         for name in ("watchdog_periods", "late_periods"):
             v = getattr(self, name)
             if isinstance(v, bool) or int(v) != v or v < 1:
@@ -84,7 +92,7 @@ class SafetyLimits:
                    velocity=s.velocity_limit_rad_s, pressure_max=s.pressure_limit_bar * 1e5,
                    tracking_error=np.radians(s.tracking_error_limit_deg), voltage_limit=s.voltage_limit_v,
                    slew_limit=s.slew_limit_v_per_s, watchdog_periods=s.watchdog_periods,
-                   late_periods=s.late_periods)
+                   late_periods=s.late_periods, watchdog_grace=s.watchdog_grace_s)
 
     @classmethod
     def default(cls) -> SafetyLimits:
@@ -188,10 +196,13 @@ class SafetyMonitor:
 class Watchdog:
     """Counts stale measurements and late computes; :meth:`update` returns a reason to stop."""
 
-    def __init__(self, period: float, stale_periods: int, late_periods: int) -> None:
+    def __init__(self, period: float, stale_periods: int, late_periods: int, grace_periods: int = 0) -> None:
         self.period = float(period)
         self.stale_periods = int(stale_periods)
         self.late_periods = int(late_periods)
+        self.grace_periods = int(grace_periods)
+        self.elapsed = 0  # periods seen, skipped ones included
+        self.grace_trips = 0  # periods in the grace time that would have stopped the run
         self.stale_run = 0
         self.late_run = 0
         self.stale_total = 0
@@ -201,32 +212,42 @@ class Watchdog:
 
     def update(self, fresh: bool, late: bool, skipped: int = 0) -> str | None:
         """One period: ``fresh`` measurement? compute ``late``? ``skipped`` periods before it
-        (a stall). Returns the reason to stop, or None."""
+        (a stall). Returns the reason to stop, or None (always None in the grace periods)."""
+        self.elapsed += 1 + skipped
+        why = self._update(fresh, late, skipped)
+        if why is not None and self.elapsed <= self.grace_periods:
+            self.grace_trips += 1
+            return None
+        return why
+
+    def _update(self, fresh: bool, late: bool, skipped: int) -> str | None:
         ms = self.period * 1e3
+        why = None
         if skipped >= self.stale_periods:
-            return (f"watchdog: the loop stalled for {skipped} periods ({skipped * ms:.1f} [ms]); "
-                    f"bound {self.stale_periods} periods")
+            why = (f"watchdog: the loop stalled for {skipped} periods ({skipped * ms:.1f} [ms]); "
+                   f"bound {self.stale_periods} periods")
         if fresh:
             self.stale_run = 0
         else:
             self.stale_run += 1 + skipped
             self.stale_total += 1
             self.max_stale_run = max(self.max_stale_run, self.stale_run)
-            if self.stale_run >= self.stale_periods:
-                return (f"watchdog: no fresh measurement for {self.stale_run} periods "
-                        f"({self.stale_run * ms:.1f} [ms]); bound {self.stale_periods} periods")
+            if why is None and self.stale_run >= self.stale_periods:
+                why = (f"watchdog: no fresh measurement for {self.stale_run} periods "
+                       f"({self.stale_run * ms:.1f} [ms]); bound {self.stale_periods} periods")
         if late:
             self.late_run += 1
             self.late_total += 1
             self.max_late_run = max(self.max_late_run, self.late_run)
-            if self.late_run >= self.late_periods:
-                return (f"watchdog: compute late for {self.late_run} consecutive periods "
-                        f"(period {ms:.3g} [ms]); bound {self.late_periods} periods")
+            if why is None and self.late_run >= self.late_periods:
+                why = (f"watchdog: compute late for {self.late_run} consecutive periods "
+                       f"(period {ms:.3g} [ms]); bound {self.late_periods} periods")
         else:
             self.late_run = 0
-        return None
+        return why
 
     def stats(self) -> dict:
         return {"stale_reads": self.stale_total, "max_consecutive_stale": self.max_stale_run,
                 "late_computes": self.late_total, "max_consecutive_late": self.max_late_run,
-                "stale_bound_periods": self.stale_periods, "late_bound_periods": self.late_periods}
+                "stale_bound_periods": self.stale_periods, "late_bound_periods": self.late_periods,
+                "grace_periods": self.grace_periods, "grace_trips": self.grace_trips}

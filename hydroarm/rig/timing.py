@@ -6,6 +6,23 @@ spins for the rest, so wake-ups land within a few microseconds of the deadline w
 is not overloaded (on Linux the thread's timer slack is cut to 1 [us] as well). Deadlines are
 absolute, so lateness never accumulates into drift.
 
+:class:`Pacing` names the three ways a loop can wait, by what they cost (:data:`PACING_MODES`):
+
+- ``"sleep"``: the thread sleeps until the deadline and a read waits in the kernel; it shares
+  the CPU and pays with late wake-ups (and a controller whose caches went cold meanwhile);
+- ``"hybrid"``: sleep until ``spin_s`` before the deadline, then spin; reads busy-poll (CPU time
+  of ``spin_s`` and the read's wait every period);
+- ``"spin"``: a dedicated core: the loop thread is pinned to one CPU (``os.sched_setaffinity``),
+  runs under SCHED_FIFO at ``rt_priority`` and with its memory locked (``mlockall``) where the
+  OS allows, and busy-waits the whole period except a slice of ``yield_s`` it gives back each
+  period. (Linux keeps 5 % of every second for ordinary tasks on a CPU a real-time thread
+  holds: a thread that never sleeps loses one ~50 [ms] block a second; a slice every period
+  lets those tasks run without it.) Costs one core.
+
+:func:`engage_pacing` applies a mode to the calling thread and returns a :class:`PacingState`
+that says what the OS granted, one line each, and which mode ran: spin falls back to hybrid
+(with the reason) when no core can be given to the loop.
+
 :func:`timing_summary` turns per-period records (wake lateness, compute time, missed flags) into
 the figures the loop reports: period jitter, compute p50/p99/max, missed deadlines.
 """
@@ -15,10 +32,14 @@ from __future__ import annotations
 import os
 import sys
 import time
+from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["Pacer", "realtime_priority", "reduce_timer_slack", "timing_summary"]
+__all__ = ["PACING_MODES", "Pacer", "Pacing", "PacingState", "engage_pacing", "realtime_priority",
+           "reduce_timer_slack", "timing_summary"]
+
+PACING_MODES = ("sleep", "hybrid", "spin")
 
 _PR_SET_TIMERSLACK = 29  # linux/prctl.h
 
@@ -51,11 +72,18 @@ def realtime_priority(priority: int | None) -> str:
 
 
 class Pacer:
-    """Deadlines ``t0 + k·period`` on ``time.perf_counter``; ``t0`` is set by :meth:`start`."""
+    """Deadlines ``t0 + k·period`` on ``time.perf_counter``; ``t0`` is set by :meth:`start`.
 
-    def __init__(self, period: float, spin_s: float = 2e-4) -> None:
+    ``spin_s``: busy-wait this long before each deadline (sleep before that); ``yield_s``: when
+    the wait is all spin, sleep this long first if the deadline is further away than that plus
+    ``_YIELD_GUARD_S`` (the ``"spin"`` mode's slice given back each period)."""
+
+    _YIELD_GUARD_S = 1e-4  # [s] never start a yield closer than this to the deadline
+
+    def __init__(self, period: float, spin_s: float = 2e-4, yield_s: float = 0.0) -> None:
         self.period = float(period)
         self.spin_s = float(spin_s)
+        self.yield_s = float(yield_s)
         self.t0 = 0.0
         self.slack_reduced = reduce_timer_slack()
 
@@ -74,6 +102,8 @@ class Pacer:
         ahead = target - now - self.spin_s
         if ahead > 0.0:
             time.sleep(ahead)
+        elif self.yield_s > 0.0 and target - now > self.yield_s + self._YIELD_GUARD_S:
+            time.sleep(self.yield_s)
         now = time.perf_counter()
         while now < target:
             now = time.perf_counter()
@@ -83,6 +113,186 @@ class Pacer:
         """How many whole periods deadline k lies in the past (0 when on time)."""
         now = time.perf_counter() if now is None else now
         return max(0, int((now - self.deadline(k)) // self.period))
+
+
+@dataclass(frozen=True)
+class Pacing:
+    """How the loop waits (module docstring): ``mode`` one of :data:`PACING_MODES`; ``spin_s``
+    the hybrid mode's spin before each deadline [s]; ``yield_s`` the spin mode's slice given back
+    each period [s]; ``cpu`` the CPU the spin mode pins the loop to (-1: the last one this process
+    may use); ``rt_priority`` the spin mode's SCHED_FIFO priority (0: the normal scheduler);
+    ``lock_memory``: the spin mode locks the process's memory (no page faults in the loop)."""
+
+    mode: str = "hybrid"
+    spin_s: float = 2e-4
+    yield_s: float = 5e-5
+    cpu: int = -1
+    rt_priority: int = 0
+    lock_memory: bool = True
+
+    def __post_init__(self) -> None:
+        from hydroarm.errors import ParameterError
+
+        if self.mode not in PACING_MODES:
+            raise ParameterError(f"pacing mode {self.mode!r} is not one of {', '.join(PACING_MODES)}")
+        for name in ("spin_s", "yield_s"):
+            v = float(getattr(self, name))
+            if not (np.isfinite(v) and v >= 0.0):
+                raise ParameterError(f"Pacing.{name} must be finite and >= 0 [s], got {v!r}")
+        if not 0 <= int(self.rt_priority) <= 99:
+            raise ParameterError(f"Pacing.rt_priority must be 0 (normal) or 1..99, got {self.rt_priority!r}")
+
+    def pacer(self, period: float) -> Pacer:
+        """The :class:`Pacer` of this mode at ``period`` [s]."""
+        if self.mode == "sleep":
+            return Pacer(period, spin_s=0.0)
+        if self.mode == "spin":
+            return Pacer(period, spin_s=period, yield_s=self.yield_s)
+        return Pacer(period, spin_s=self.spin_s)
+
+    @property
+    def busy_read(self) -> bool:
+        """Whether a read waits for its sample by polling (hybrid, spin) or in the kernel (sleep)."""
+        return self.mode != "sleep"
+
+
+_MCL_CURRENT, _MCL_FUTURE = 1, 2  # sys/mman.h
+
+
+def _libc():
+    import ctypes
+
+    return ctypes, ctypes.CDLL(None, use_errno=True)
+
+
+def _lock_memory() -> str | None:
+    """mlockall(MCL_CURRENT | MCL_FUTURE); None when done, else why not. Only with an unlimited
+    RLIMIT_MEMLOCK or as root: locking future pages under a finite limit would make later
+    allocations fail instead of fault."""
+    if not sys.platform.startswith("linux"):
+        return f"memory lock not available on {sys.platform}"
+    try:
+        import resource
+
+        soft, _ = resource.getrlimit(resource.RLIMIT_MEMLOCK)
+        if soft != resource.RLIM_INFINITY and os.geteuid() != 0:
+            return (f"memory not locked: RLIMIT_MEMLOCK is {soft / 2**20:g} [MiB] "
+                    "(`ulimit -l unlimited` or CAP_IPC_LOCK allow it)")
+        ctypes, libc = _libc()
+        if libc.mlockall(_MCL_CURRENT | _MCL_FUTURE) != 0:
+            return f"memory lock refused: {os.strerror(ctypes.get_errno())}"
+    except (OSError, AttributeError, ImportError) as exc:
+        return f"memory lock refused: {exc}"
+    return None
+
+
+def _unlock_memory() -> None:
+    try:
+        _libc()[1].munlockall()
+    except (OSError, AttributeError):
+        pass
+
+
+@dataclass
+class PacingState:
+    """What :func:`engage_pacing` obtained; :meth:`restore` undoes it."""
+
+    requested: str
+    mode: str
+    cpu: int | None = None
+    scheduler: str = "normal"
+    memory_locked: bool = False
+    notes: list = field(default_factory=list)  # one line each: what the OS refused
+    fallback: str = ""  # why a lesser mode than the one requested ran
+    _affinity: set | None = None
+    _sched: tuple | None = None
+
+    def restore(self) -> None:
+        if self._sched is not None:
+            try:
+                os.sched_setscheduler(0, self._sched[0], os.sched_param(self._sched[1]))
+            except (AttributeError, OSError):
+                pass
+            self._sched = None
+        if self.memory_locked:
+            _unlock_memory()
+            self.memory_locked = False
+        if self._affinity is not None:
+            try:
+                os.sched_setaffinity(0, self._affinity)
+            except OSError:
+                pass
+            self._affinity = None
+
+    def to_dict(self) -> dict:
+        return {"requested": self.requested, "mode": self.mode, "cpu": self.cpu, "scheduler": self.scheduler,
+                "memory_locked": self.memory_locked, "notes": list(self.notes), "fallback": self.fallback}
+
+    def describe(self) -> str:
+        """One line: the mode that ran and what it got, e.g. ``spin (CPU 1, SCHED_FIFO 50, memory
+        locked)`` or ``hybrid instead of spin: …``."""
+        got = []
+        if self.cpu is not None:
+            got.append(f"CPU {self.cpu}")
+        got.append(self.scheduler)
+        if self.memory_locked:
+            got.append("memory locked")
+        head = f"{self.mode} ({', '.join(got)})"
+        if self.fallback:
+            head += f" instead of {self.requested}: {self.fallback}"
+        return "; ".join([head, *self.notes])
+
+
+def _current_sched():
+    try:
+        return os.sched_getscheduler(0), os.sched_getparam(0).sched_priority
+    except (AttributeError, OSError):
+        return None
+
+
+def engage_pacing(pacing: Pacing, rt_priority: int | None = None) -> PacingState:
+    """Apply ``pacing`` to the calling thread (module docstring). ``rt_priority`` (1–99)
+    asks for SCHED_FIFO in any mode (``--rt-priority``); else the spin mode's own
+    ``pacing.rt_priority`` applies. Refusals are notes; spin falls back to hybrid when no CPU
+    can be given to the loop (fewer than two usable CPUs, the CPU not usable, affinity refused)."""
+    st = PacingState(requested=pacing.mode, mode=pacing.mode)
+    if pacing.mode == "spin":
+        try:
+            allowed = os.sched_getaffinity(0)
+        except (AttributeError, OSError) as exc:
+            allowed = None
+            st.fallback = f"CPU affinity is not available here ({exc})"
+        if allowed is not None:
+            cpu = max(allowed) if pacing.cpu < 0 else pacing.cpu
+            if len(allowed) < 2:
+                st.fallback = (f"spinning needs a CPU of its own and one for the rest; this process may use "
+                               f"{len(allowed)} ({sorted(allowed)})")
+            elif cpu not in allowed:
+                st.fallback = f"pacing.cpu = {cpu} is not among the CPUs this process may use {sorted(allowed)}"
+            else:
+                try:
+                    os.sched_setaffinity(0, {cpu})
+                    st._affinity, st.cpu = set(allowed), cpu
+                except OSError as exc:
+                    st.fallback = f"CPU affinity to CPU {cpu} refused: {exc.strerror or exc}"
+        if st.fallback:
+            st.mode = "hybrid"
+    prio = rt_priority if rt_priority else (pacing.rt_priority if st.mode == "spin" else 0)
+    if prio:
+        before = _current_sched()
+        got = realtime_priority(prio)
+        if got.startswith("SCHED_FIFO"):
+            st._sched = before
+            st.scheduler = got
+        else:
+            st.notes.append(got.replace("normal (", "").rstrip(")"))
+    if st.mode == "spin" and pacing.lock_memory:
+        why = _lock_memory()
+        if why is None:
+            st.memory_locked = True
+        else:
+            st.notes.append(why)
+    return st
 
 
 def _pct(a: np.ndarray, q: float) -> float:

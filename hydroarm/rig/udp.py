@@ -3,10 +3,17 @@
 The controller sees what it would see on the bench: encoder counts turned into angles with the
 rig's announced scale (INFO), velocities estimated from them, ADC-quantised pressures, and the
 network in between. ``open()`` sends HELLO until INFO arrives (bounded by ``connect_timeout``)
-and waits for the first STATE. ``read()`` drains the socket (at most 256 datagrams) and keeps the
-newest STATE; if none is new it waits up to ``read_wait`` (0.3 [ms]) and otherwise returns the
-previous sample with ``fresh = False``. Sequence gaps count lost states, older ones count
-reordered states. ``write()`` sends a COMMAND; ``safe_stop()`` sends 0 V and BYE.
+and waits for the first STATE.
+
+The rig streams one STATE per period on its own clock, at an arbitrary phase of the loop's
+period. :meth:`UdpRig.read_before` (the loop's read) drains the socket (at most 256 datagrams per
+pass) and keeps the newest STATE; if none is new since the last read it polls the non-blocking
+socket (``busy``; else it waits in ``select``) until one arrives or until ``read_margin``
+(0.3 [ms]) before the loop's next deadline, which leaves the controller and the write their
+time. Only a period in which no new state arrived at all is a stale read (``fresh = False``, the
+previous sample again). ``read()`` outside the loop waits up to ``read_wait`` (0.3 [ms]).
+Sequence gaps count lost states, older ones count reordered states. ``write()`` sends a
+COMMAND; ``safe_stop()`` sends 0 V and BYE.
 
 The socket is connected to the rig's address, so a rig that has gone away surfaces on Linux as
 ``ConnectionRefusedError`` (from the ICMP port-unreachable reply), turned into a
@@ -47,12 +54,13 @@ class UdpRig(Rig):
     clock = "wall"
 
     def __init__(self, host: str = "127.0.0.1", port: int = 15700, *, connect_timeout: float = 5.0,
-                 read_wait: float = 3e-4, velocity_cutoff_hz: float = 40.0) -> None:
+                 read_wait: float = 3e-4, read_margin: float = 3e-4, velocity_cutoff_hz: float = 40.0) -> None:
         super().__init__()
         check_loopback(host)
         self.address = ("127.0.0.1" if host == "localhost" else host, int(port))
         self.connect_timeout = float(connect_timeout)
         self.read_wait = float(read_wait)
+        self.read_margin = float(read_margin)
         self.velocity_cutoff_hz = float(velocity_cutoff_hz)
         self.sock: socket.socket | None = None
         self.info = None
@@ -62,7 +70,7 @@ class UdpRig(Rig):
     def from_section(cls, s) -> UdpRig:
         """From a rig TOML's ``[udp]`` section (:class:`~hydroarm.rig.config.UdpSection`)."""
         return cls(s.host, s.port, connect_timeout=s.connect_timeout_s, read_wait=s.read_wait_ms * 1e-3,
-                   velocity_cutoff_hz=s.velocity_cutoff_hz)
+                   read_margin=s.read_margin_ms * 1e-3, velocity_cutoff_hz=s.velocity_cutoff_hz)
 
     def _reset_counters(self) -> None:
         self.seq = 0
@@ -140,17 +148,23 @@ class UdpRig(Rig):
             raise RigError(f"UDP send to {self._where()} failed during {during}: {exc}") from None
 
     def _recv_all(self, wait: float = 0.0, quiet: bool = False):
-        """Decoded datagrams now available (after waiting up to ``wait`` for the first)."""
+        """Decoded datagrams now available, after waiting up to ``wait`` [s] in ``select`` for
+        the first (the handshake's wait, outside the loop)."""
+        out = self._drain(quiet)
+        if not out and wait > 0.0:
+            r, _, _ = select.select([self.sock], [], [], wait)
+            if r:
+                out = self._drain(quiet)
+        return out
+
+    def _drain(self, quiet: bool = False):
+        """The datagrams waiting now, decoded (at most ``_DRAIN``); never blocks."""
         out = []
         s = self.sock
-        for n in range(_DRAIN):
+        for _ in range(_DRAIN):
             try:
                 data = s.recv(256)
             except BlockingIOError:
-                if n == 0 and wait > 0.0 and not out:
-                    r, _, _ = select.select([s], [], [], wait)
-                    if r:
-                        continue
                 break
             except ConnectionRefusedError:
                 if quiet:
@@ -161,6 +175,14 @@ class UdpRig(Rig):
             except P.ProtocolError:
                 self.bad += 1
         return out
+
+    def _take_states(self) -> bool:
+        """Accept the states waiting now; True if one of them is new."""
+        fresh = False
+        for kind, flags, seq, body in self._drain():
+            if kind == P.STATE:
+                fresh |= self._accept_state(flags, seq, body)
+        return fresh
 
     # ---- the Rig interface --------------------------------------------------------------------
     def _accept_state(self, flags, seq, body) -> bool:
@@ -184,16 +206,26 @@ class UdpRig(Rig):
         return True
 
     def read(self) -> Measurement:
+        """The newest state, waiting up to ``read_wait`` for a new one (outside the paced loop)."""
+        return self.read_before(time.perf_counter() + self.read_wait + self.read_margin)
+
+    def read_before(self, deadline: float, busy: bool = True) -> Measurement:
+        """The newest state; if none is new, wait for it until ``read_margin`` before ``deadline``
+        (``time.perf_counter``), polling the socket (``busy``) or in ``select``. ``fresh`` is
+        False only if no new state arrived by then."""
         if not self.is_open:
             raise RigError("udp rig: read() before open()")
-        fresh = False
-        for kind, flags, seq, body in self._recv_all():
-            if kind == P.STATE:
-                fresh |= self._accept_state(flags, seq, body)
-        if not fresh and self.read_wait > 0.0:
-            for kind, flags, seq, body in self._recv_all(wait=self.read_wait):
-                if kind == P.STATE:
-                    fresh |= self._accept_state(flags, seq, body)
+        fresh = self._take_states()
+        if not fresh:
+            until = deadline - self.read_margin
+            if busy:
+                clock = time.perf_counter
+                while not fresh and clock() < until:
+                    fresh = self._take_states()
+            else:
+                while not fresh and (left := until - time.perf_counter()) > 0.0:
+                    r, _, _ = select.select([self.sock], [], [], left)
+                    fresh = self._take_states() if r else False
         self.fresh = fresh
         self.stale += not fresh
         return self._m
