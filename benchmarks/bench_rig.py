@@ -2,19 +2,21 @@
 
 ``hydroarm rig virtual`` runs the plant of ``paper-exp-sine-noload`` (Sec. 5 Case 1) in a
 subprocess; this process runs :func:`hydroarm.rig.run_loop` on a :class:`~hydroarm.rig.UdpRig`
-with the scenario's controller (FBSMC, experiment gains) for 20 [s] at 1 [kHz], logging to a
-temporary folder as a real run does. Figures (targets on the shared 2-core machine:
-compute p99 ≤ 200 [us], missed deadlines ≤ 0.5 [%]):
+configured by the **shipped virtual rig file** (``hydroarm/rig/configs/virtual.toml``: its
+``[udp]`` read settings and its ``[pacing]`` mode) with the scenario's controller (FBSMC,
+experiment gains) for 20 [s] at 1 [kHz], logging to a temporary folder as a real run does.
+Targets on the shared 2-core machine, for the shipped file: compute p99 ≤ 200 [us], missed
+deadlines ≤ 0.5 [%], stale reads ≤ 0.5 [%].
 
 - ``rig.virtual.compute_p50_us`` / ``_p99_us`` / ``_max_us``: controller update + safety monitor;
-- ``rig.virtual.cycle_p99_us``: read → write done (UDP I/O included);
+- ``rig.virtual.cycle_p99_us``: read → write done (UDP I/O and the wait for the state included);
 - ``rig.virtual.wake_late_p99_us``: how late the loop woke after its deadline;
 - ``rig.virtual.missed_deadlines_pct``: periods whose command was not written before the next
   deadline (skipped periods included);
-- ``rig.virtual.stale_reads_pct``: periods without a fresh state from the rig;
-- ``rig.virtual_busywait.compute_p99_us`` / ``_missed_deadlines_pct`` / ``_stale_reads_pct``: a
-  second run that never sleeps (``run_loop(spin_s=period)``, ``UdpRig(read_wait=0)``): on a VM
-  whose virtual CPU is slow to wake, this trades one core for the deadlines;
+- ``rig.virtual.stale_reads_pct``: periods in which no new state arrived before the read gave up;
+- ``rig.virtual_hybrid.*`` and ``rig.virtual_sleep.*``: the same file with ``pacing.mode`` set to
+  the two cheaper modes (``compute_p99_us``, ``missed_deadlines_pct``, ``stale_reads_pct``), so
+  the cost of each mode shows next to what it buys;
 - ``rig.virtual.rmse_max_deg`` and ``rig.sim.rmse_max_deg``: the largest per-joint tracking RMSE
   after the first second, on the virtual rig (measured angles) and in the simulator (same
   scenario, same controller type);
@@ -24,9 +26,10 @@ compute p99 ≤ 200 [us], missed deadlines ≤ 0.5 [%]):
   0.5 [%], no loop on the machine can meet the target at that moment.
 
 The watchdog is set to 1 s and the velocity bound to 10 [rad/s] so that a stall of the shared
-machine shows in the figures instead of ending the run; both processes run under the normal
-scheduler (``--rt-priority`` of ``hydroarm rig`` is not used here). The run's status, its
-scheduler and the machine's load average go to stderr.
+machine shows in the figures instead of ending the run. The virtual rig's own process runs under
+the normal scheduler. Each run's status, the pacing it got (what the OS granted or refused) and
+the machine's load average go to stderr. ``HYDROARM_BENCH_RIG_S`` shortens the runs (a quick look;
+the figures are for 20 [s]).
 """
 
 from __future__ import annotations
@@ -42,12 +45,13 @@ from dataclasses import replace
 import numpy as np
 
 SCENARIO = "paper-exp-sine-noload"
-DURATION = 20.0  # [s]
+DURATION = float(os.environ.get("HYDROARM_BENCH_RIG_S", "20"))  # [s]
+VIRTUAL_ARGS = tuple(os.environ.get("HYDROARM_BENCH_RIG_VIRTUAL", "").split())
 
 
 def _start_virtual():
     argv = [sys.executable, "-m", "hydroarm.commands.rig", "virtual", "--port", "0", "--scenario", SCENARIO,
-            "--duration", str(DURATION + 30.0)]
+            "--duration", str(DURATION + 30.0), *VIRTUAL_ARGS]
     p = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     r, _, _ = select.select([p.stdout], [], [], 60.0)
     line = p.stdout.readline() if r else ""
@@ -70,27 +74,39 @@ def _bare_pacer(seconds: float = 5.0) -> tuple[float, float]:
     return 100.0 * float(np.mean(late > 1e-3)), float(late.max() * 1e6)
 
 
-def _loop_run(sc, spin_s: float, read_wait: float):
-    """One 20 s run of the loop against a fresh virtual rig; returns (report, log)."""
+def _loop_run(sc, mode: str | None = None):
+    """One run of the loop against a fresh virtual rig, configured by the shipped virtual rig
+    file (``mode``: another ``pacing.mode``); returns (report, log)."""
     from hydroarm.arm import load_arm
-    from hydroarm.rig import SafetyLimits, UdpRig, build_rig_controller, reference_table, run_loop
+    from hydroarm.rig import SafetyLimits, UdpRig, build_rig_controller, load_rig_config, reference_table, run_loop
     from hydroarm.sim import load_result
 
+    cfg = load_rig_config("virtual", {"pacing.mode": mode} if mode else None)
     proc, port = _start_virtual()
     try:
-        rig = UdpRig(port=port, connect_timeout=20.0, read_wait=read_wait)
-        ctrl = build_rig_controller(sc, None, 1000.0)
-        limits = replace(SafetyLimits.default(), watchdog_periods=1000, late_periods=1000, velocity=np.full(3, 10.0))
+        rig = UdpRig.from_section(replace(cfg.udp, port=port, connect_timeout_s=20.0))
+        ctrl = build_rig_controller(sc, None, cfg.rate_hz)
+        limits = replace(SafetyLimits.from_section(cfg.safety), watchdog_periods=1000, late_periods=1000,
+                         velocity=np.full(3, 10.0))
         with tempfile.TemporaryDirectory() as tmp, rig:
             q0 = rig.read().q
-            ref = reference_table(sc.reference, 1000.0, DURATION, load_arm(), q0)
-            rep = run_loop(rig, ctrl, ref, duration=DURATION, limits=limits, log_dir=f"{tmp}/log", scenario=sc,
-                           spin_s=spin_s)
+            ref = reference_table(sc.reference, cfg.rate_hz, DURATION, load_arm(), q0)
+            rep = run_loop(rig, ctrl, ref, rate_hz=cfg.rate_hz, duration=DURATION, limits=limits,
+                           log_dir=f"{tmp}/log", scenario=sc, pacing=cfg.pacing.to_pacing())
             log = load_result(f"{tmp}/log")
     finally:
         proc.terminate()
         proc.communicate(timeout=15)
     return rep, log
+
+
+def _stale_pct(rep) -> float:
+    return 100.0 * rep.watchdog["stale_reads"] / max(rep.samples, 1)
+
+
+def _say(label: str, rep) -> None:
+    print(f"# {label}: {rep.status}: {rep.reason}; {rep.samples} of {rep.periods} periods; pacing "
+          f"{rep.timing['pacing']['describe']}; load average {os.getloadavg()[0]:.2f}", file=sys.stderr)
 
 
 def run() -> dict[str, float]:
@@ -99,32 +115,38 @@ def run() -> dict[str, float]:
 
     sc = load_scenario(SCENARIO, {"duration": DURATION})
     bare_missed, bare_max = _bare_pacer()
-    load0 = os.getloadavg()[0]
-    rep, log = _loop_run(sc, spin_s=2e-4, read_wait=3e-4)  # the defaults
-    spin, _ = _loop_run(sc, spin_s=1e-3, read_wait=0.0)  # busy-wait the whole period, never sleep
+    rep, log = _loop_run(sc)  # the shipped virtual rig file
+    _say("rig.virtual (shipped file)", rep)
+    out = {}
+    others = {}
+    for mode in ("hybrid", "sleep"):
+        if mode != rep.timing["pacing"]["requested"]:
+            others[mode], _ = _loop_run(sc, mode)
+            _say(f"rig.virtual_{mode}", others[mode])
     e = (log.q_meas - log.q_d)[log.t >= 1.0]
     sim = simulate(sc, progress=False, controller=build_rig_controller(sc, None, 1000.0))
     e_sim = (sim.q - sim.q_d)[sim.t >= 1.0]
     tm = rep.timing
-    print(f"# rig.virtual: {rep.status}: {rep.reason}; {rep.samples} of {rep.periods} periods; "
-          f"scheduler {tm['scheduler']}; load average before {load0:.2f}, after {os.getloadavg()[0]:.2f}; "
-          f"busy-wait run: {spin.status}", file=sys.stderr)
-    return {
+    out.update({
         "rig.virtual.compute_p50_us": tm["compute_p50_us"],
         "rig.virtual.compute_p99_us": tm["compute_p99_us"],
         "rig.virtual.compute_max_us": tm["compute_max_us"],
         "rig.virtual.cycle_p99_us": tm["cycle_p99_us"],
         "rig.virtual.wake_late_p99_us": tm["wake_late_p99_us"],
         "rig.virtual.missed_deadlines_pct": tm["missed_deadlines_pct"],
-        "rig.virtual.stale_reads_pct": 100.0 * rep.watchdog["stale_reads"] / max(rep.samples, 1),
-        "rig.virtual_busywait.compute_p99_us": spin.timing["compute_p99_us"],
-        "rig.virtual_busywait.missed_deadlines_pct": spin.timing["missed_deadlines_pct"],
-        "rig.virtual_busywait.stale_reads_pct": 100.0 * spin.watchdog["stale_reads"] / max(spin.samples, 1),
+        "rig.virtual.stale_reads_pct": _stale_pct(rep),
+    })
+    for mode, r in others.items():
+        out[f"rig.virtual_{mode}.compute_p99_us"] = r.timing["compute_p99_us"]
+        out[f"rig.virtual_{mode}.missed_deadlines_pct"] = r.timing["missed_deadlines_pct"]
+        out[f"rig.virtual_{mode}.stale_reads_pct"] = _stale_pct(r)
+    out.update({
         "rig.virtual.rmse_max_deg": float(np.degrees(np.sqrt(np.mean(e**2, axis=0))).max()),
         "rig.sim.rmse_max_deg": float(np.degrees(np.sqrt(np.mean(e_sim**2, axis=0))).max()),
         "rig.machine.bare_missed_pct": bare_missed,
         "rig.machine.bare_late_max_us": bare_max,
-    }
+    })
+    return out
 
 
 if __name__ == "__main__":

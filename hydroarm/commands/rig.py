@@ -5,6 +5,9 @@
 - ``hydroarm rig run RIG_TOML --scenario NAME --controller NAME [--viz]``: the real-time loop on
   the rig a TOML describes (or a shipped one: bench, virtual, sim), logged to a result folder.
 - ``hydroarm rig check RIG_TOML``: validate a rig TOML and print its channel table.
+- ``hydroarm rig recover LOG``: rebuild a readable result (status ``killed``) from the raw rows of
+  a run whose loop and log writer were both killed (``kill -9``, power loss); ``report`` and
+  ``play`` open it.
 
 Exit codes of ``run``: 0 completed, 1 stopped by a safety limit or the watchdog, a rig fault, or more
 missed deadlines than ``safety.max_missed_deadlines_pct`` (status ``degraded``),
@@ -73,6 +76,9 @@ def add_parser(sub) -> None:
 
     c = rs.add_parser("check", help="validate a rig TOML and print its channels")
     c.add_argument("rig_toml", metavar="RIG_TOML", help="rig TOML file, or a shipped config")
+
+    rc = rs.add_parser("recover", help="rebuild a readable result from the raw rows of a killed run")
+    rc.add_argument("log", metavar="LOG", help="the run's log folder (holds raw/)")
     p.set_defaults(func=run, _rig_parser=p)
 
 
@@ -138,11 +144,31 @@ def _check(args) -> int:
             print(f"no pressure sensors: chambers reported at {n.unsensed_pressure_bar:g} [bar]")
     elif cfg.kind == "udp":
         print(f"virtual rig at udp://{cfg.udp.host}:{cfg.udp.port}")
+    pc = cfg.pacing
+    how = {"sleep": "sleep to each deadline", "hybrid": f"sleep, then spin the last {pc.spin_ms:g} [ms]",
+           "spin": f"a core of its own (CPU {'last' if pc.cpu < 0 else pc.cpu}, SCHED_FIFO "
+                   f"{pc.rt_priority or 'off'}, memory lock {'on' if pc.lock_memory else 'off'}, gives back "
+                   f"{pc.yield_us:g} [us] a period)"}[pc.mode]
+    print(f"pacing: {pc.mode}: {how}")
     s = cfg.safety
     print(f"safety: soft limits {list(s.soft_lower_deg)}..{list(s.soft_upper_deg)} [deg], velocity "
           f"{list(s.velocity_limit_rad_s)} [rad/s], pressure {s.pressure_limit_bar:g} [bar], tracking "
           f"{list(s.tracking_error_limit_deg)} [deg], ±{s.voltage_limit_v:g} [V], slew {s.slew_limit_v_per_s:g} [V/s], "
-          f"watchdog {s.watchdog_periods} periods")
+          f"watchdog {s.watchdog_periods} periods (grace {s.watchdog_grace_s:g} [s])")
+    return 0
+
+
+def _recover(args) -> int:
+    from pathlib import Path
+
+    from hydroarm.errors import ScenarioError
+    from hydroarm.rig.logger import recover_log
+
+    d = Path(args.log)
+    if not d.is_dir():
+        raise ScenarioError(f"{args.log!r} is not a folder")
+    n = recover_log(d)
+    print(f"recovered {n} samples into {d} (status killed): hydroarm report {d} / hydroarm play {d} open it")
     return 0
 
 
@@ -154,6 +180,8 @@ def run(args: argparse.Namespace) -> int:
         return _run(args)
     if cmd == "check":
         return _check(args)
+    if cmd == "recover":
+        return _recover(args)
     args._rig_parser.print_help()
     return 2
 

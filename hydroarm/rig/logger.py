@@ -15,7 +15,8 @@
 - :meth:`RunLog.close` writes the final folder (compressed, with ``metrics.json`` and the
   status and reason of the stop) and removes ``raw/``.
 
-:func:`recover_log` rebuilds ``result.npz`` from ``raw/`` if both processes were killed.
+:func:`recover_log` (``hydroarm rig recover DIR``) rebuilds the folder from ``raw/`` if both
+processes were killed.
 """
 
 from __future__ import annotations
@@ -159,9 +160,45 @@ class RunLog:
 
 
 def recover_log(directory: str | Path) -> int:
-    """Rebuild ``result.npz`` and ``meta.json`` of a run folder from its ``raw/`` rows (after both
-    the loop and the writer were killed); returns the number of samples recovered."""
+    """Rebuild a run folder from its ``raw/`` rows (after both the loop and the writer were
+    killed): ``result.npz`` and ``meta.json`` with status ``"killed"``, and, when the folder holds
+    the run's scenario, the end-effector series (computed from ``q`` and ``q_d`` on the
+    scenario's arm, as a closed log has them) and ``metrics.json``. ``raw/`` is kept. Returns the
+    number of samples recovered."""
     d = Path(directory)
     if not (d / _w.RAW / _w.LAYOUT).is_file():
-        raise RigError(f"{str(d)!r} has no raw rows to recover (raw/{_w.LAYOUT} missing)")
-    return _w.write_snapshot(d, "killed", f"recovered from raw rows at {time.ctime()}")
+        why = ("it is a closed run: nothing to recover" if (d / "result.npz").is_file() and (d / "meta.json").is_file()
+               else f"raw/{_w.LAYOUT} missing")
+        raise RigError(f"{str(d)!r} has no raw rows to recover ({why})")
+    try:
+        layout = _w.read_layout(d)
+        n = _w.write_snapshot(d, "killed", "", layout)
+    except (OSError, ValueError, KeyError) as exc:
+        raise RigError(f"cannot recover {str(d)!r} from its raw rows: {exc}") from None
+    message = (f"the loop and its log writer were killed; {n} samples recovered from the raw rows "
+               f"by hydroarm rig recover at {time.strftime('%Y-%m-%d %H:%M:%S')}")
+    if (d / "scenario.toml").is_file() and (d / "scenario.toml").read_text().strip():
+        _finish_recovered(d, message)
+    else:
+        _w.write_snapshot(d, "killed", message, layout)
+    return n
+
+
+def _finish_recovered(d: Path, message: str) -> None:
+    """The recovered folder as :meth:`RunLog.close` would have left it: end-effector series,
+    compressed ``result.npz``, ``metrics.json``."""
+    from hydroarm.arm import load_arm
+    from hydroarm.sim.result import Result, load_result
+    from hydroarm.sim.simulate import resolve_urdf
+    from hydroarm.sim.step import ee_positions
+
+    r = load_result(d)
+    data = dict(r.series)
+    if len(r) and "ee" in data and "q" in data:
+        sc = r.scenario
+        arm = load_arm(resolve_urdf(sc.plant.urdf or sc.arm.urdf))
+        data["ee"] = ee_positions(arm, data["q"])
+        if "ee_d" in data and "q_d" in data:
+            data["ee_d"] = ee_positions(arm, data["q_d"])
+    meta = dict(r.meta, recovered_from="raw rows")
+    Result(data, r.scenario_toml, "killed", message, meta).save(d)

@@ -261,6 +261,8 @@ def run_loop(rig, controller, reference, *, rate_hz: float = 1000.0, duration: f
     paced_by = engage_pacing(pacing, rt_priority)  # affinity, scheduler, memory lock: restored below
     pacer = replace(pacing, mode=paced_by.mode).pacer(T)
     wall_read = paced and not rig_paced and rig.clock == "wall"
+    if wall_read:  # states that queued up during the set-up are taken now, not in the first period
+        rig.read()
     wall0 = time.perf_counter()
     prev_read = None
     with StopSignals(handle_signals) as sig:

@@ -206,6 +206,7 @@ class PacingState:
     fallback: str = ""  # why a lesser mode than the one requested ran
     _affinity: set | None = None
     _sched: tuple | None = None
+    _locked: bool = False
 
     def restore(self) -> None:
         if self._sched is not None:
@@ -214,9 +215,9 @@ class PacingState:
             except (AttributeError, OSError):
                 pass
             self._sched = None
-        if self.memory_locked:
+        if self._locked:
             _unlock_memory()
-            self.memory_locked = False
+            self._locked = False
         if self._affinity is not None:
             try:
                 os.sched_setaffinity(0, self._affinity)
@@ -289,7 +290,7 @@ def engage_pacing(pacing: Pacing, rt_priority: int | None = None) -> PacingState
     if st.mode == "spin" and pacing.lock_memory:
         why = _lock_memory()
         if why is None:
-            st.memory_locked = True
+            st.memory_locked = st._locked = True
         else:
             st.notes.append(why)
     return st

@@ -72,3 +72,26 @@ def test_a_start_outside_the_soft_limits_may_only_come_back_in():
     assert "above its soft limit 117" in at(117.5)  # ... the limit followed it inward
     mon.reset()
     assert at(120.0) is None and at(114.0) is None and "above its soft limit 115" in at(115.5)
+
+
+def test_watchdog_grace_counts_but_does_not_stop_then_the_bound_applies_at_once():
+    wd = Watchdog(1e-3, stale_periods=5, late_periods=3, grace_periods=10)
+    assert wd.update(False, False, skipped=7) is None  # a start-up stall past the bound: counted only
+    assert [wd.update(False, True) for _ in range(2)] == [None, None]  # 10 periods elapsed, all in grace
+    assert wd.grace_trips == 3 and wd.stats()["grace_trips"] == 3
+    # the stale run that began in the grace time goes on past it: the bound applies at once
+    assert wd.update(False, False).startswith("watchdog: no fresh measurement for 11 periods")
+    wd = Watchdog(1e-3, 5, 3, grace_periods=10)
+    assert all(wd.update(False, False) is None for _ in range(10))
+    assert wd.update(True, False) is None  # fresh again after the grace time: the run is over
+    assert all(wd.update(False, False) is None for _ in range(4))
+    assert wd.update(False, False).startswith("watchdog: no fresh measurement for 5 periods")
+
+
+def test_watchdog_grace_from_the_rig_file():
+    from hydroarm.rig import load_rig_config
+
+    cfg = load_rig_config("virtual", {"safety.watchdog_grace_s": 0.25})
+    assert SafetyLimits.from_section(cfg.safety).watchdog_grace == 0.25
+    with pytest.raises(Exception, match=r"safety.watchdog_grace_s: must be >= 0 \[s\], got -1"):
+        load_rig_config("virtual", {"safety.watchdog_grace_s": -1.0})
