@@ -149,3 +149,21 @@ def test_reference_table_approach_is_continuous(exp, paper_arm):
     # at the hand-over the approach meets the scenario's trajectory in position and velocity
     assert np.allclose(q_d[2000], np.radians([0.0, 50.0, 40.0]), atol=1e-9)
     assert np.abs(np.diff(q_d, axis=0)).max() < 3e-3 and np.abs(np.diff(qd_d, axis=0)).max() < 1e-2
+
+
+@pytest.mark.parametrize("mode", ["sleep", "hybrid", "spin"])
+def test_the_report_names_the_pacing_that_ran(exp, mode):
+    from hydroarm.rig.timing import Pacing
+
+    rig = SimRig(exp)
+    ctrl = ConstantCommand(1e-3, [0.0, 0.0, 0.0])
+    affinity = os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else None
+    rep = run_loop(rig, ctrl, Reference(np.asarray(exp.initial.q), np.zeros(3), np.zeros(3)), samples=100,
+                   limits=loose_limits(), realtime=True, handle_signals=False, warmup=0,
+                   pacing=Pacing(mode, rt_priority=0, lock_memory=False))
+    pc = rep.timing["pacing"]
+    assert rep.status == "completed" and pc["requested"] == mode
+    assert pc["mode"] == mode or (mode == "spin" and pc["mode"] == "hybrid" and pc["fallback"])
+    line = [s for s in rep.summary().splitlines() if s.startswith("pacing ")]
+    assert len(line) == 1 and line[0].startswith(f"pacing {pc['mode']} (") and "stale reads" in line[0]
+    assert affinity is None or os.sched_getaffinity(0) == affinity  # restored after the run

@@ -29,3 +29,71 @@ def test_summary_figures():
     s = timing_summary(T, wake, np.full(1000, 1e-5), np.linspace(0, 1e-4, 1000), np.full(1000, 2e-4), 5, 1000)
     assert s["compute_max_us"] == pytest.approx(100.0) and s["compute_p50_us"] == pytest.approx(50.0)
     assert s["missed_deadlines_pct"] == pytest.approx(0.5) and s["period_jitter_max_us"] == pytest.approx(200.0)
+
+
+def _affinity():
+    import os
+
+    return os.sched_getaffinity(0)
+
+
+needs_affinity = pytest.mark.skipif(not hasattr(__import__("os"), "sched_setaffinity"),
+                                    reason="CPU affinity is Linux-only")
+
+
+@needs_affinity
+def test_spin_pins_the_loop_to_one_cpu_and_restores_it():
+    from hydroarm.rig.timing import Pacing, engage_pacing
+
+    before = _affinity()
+    if len(before) < 2:
+        pytest.skip("needs two usable CPUs")
+    st = engage_pacing(Pacing("spin", cpu=min(before), rt_priority=0, lock_memory=False))
+    try:
+        assert st.mode == "spin" and not st.fallback and st.cpu == min(before)
+        assert _affinity() == {min(before)}
+        assert st.describe().startswith(f"spin (CPU {min(before)}, normal)")
+    finally:
+        st.restore()
+    assert _affinity() == before
+
+
+@needs_affinity
+def test_spin_falls_back_to_hybrid_with_the_reason_when_no_cpu_can_be_given():
+    from hydroarm.rig.timing import Pacing, engage_pacing
+
+    before = _affinity()
+    st = engage_pacing(Pacing("spin", cpu=4095, rt_priority=0))
+    try:
+        assert st.mode == "hybrid" and st.requested == "spin" and _affinity() == before
+        assert "pacing.cpu = 4095 is not among the CPUs" in st.fallback or "needs a CPU of its own" in st.fallback
+        line = st.describe()
+        assert line.startswith("hybrid (normal) instead of spin: ") and "\n" not in line
+        assert not st.memory_locked  # the lock belongs to spin only
+    finally:
+        st.restore()
+
+
+def test_each_mode_waits_its_own_way():
+    from hydroarm.rig.timing import Pacing
+
+    assert Pacing("sleep").pacer(1e-3).spin_s == 0.0 and not Pacing("sleep").busy_read
+    assert Pacing("hybrid", spin_s=3e-4).pacer(1e-3).spin_s == 3e-4 and Pacing("hybrid").busy_read
+    spin = Pacing("spin", yield_s=4e-5).pacer(1e-3)
+    assert spin.spin_s == 1e-3 and spin.yield_s == 4e-5 and Pacing("spin").busy_read
+    with pytest.raises(Exception, match="pacing mode 'fast' is not one of sleep, hybrid, spin"):
+        Pacing("fast")
+
+
+def test_pacing_from_the_rig_file_in_si_units():
+    from hydroarm.rig import load_rig_config
+
+    cfg = load_rig_config("virtual", {"pacing.spin_ms": 0.4, "pacing.yield_us": 80.0})
+    p = cfg.pacing.to_pacing()
+    assert p.mode == "spin" and p.spin_s == pytest.approx(4e-4) and p.yield_s == pytest.approx(8e-5)
+    assert load_rig_config("sim").pacing.mode == "hybrid"
+    for override, message in [({"pacing.mode": "fast"}, "pacing.mode: 'fast' is not one of 'sleep', 'hybrid', 'spin'"),
+                              ({"pacing.yield_us": -5.0}, r"pacing.yield_us: must be >= 0 \[us\], got -5"),
+                              ({"udp.read_margin_ms": 500.0}, r"udp.read_margin_ms: must be <= 100 \[ms\], got 500")]:
+        with pytest.raises(Exception, match=message):
+            load_rig_config("virtual", override)
