@@ -18,6 +18,10 @@ up (flag OVERRUN) and re-bases its clock past that.
 :class:`FaultInjection` drops datagrams (either way, seeded) and stalls the outgoing states
 (held back for ``stall_ms`` once every ``stall_every_s``, then released together), for the
 loop's fault tests. Every run is bounded by ``duration`` or a stop signal.
+
+On a machine with two or more CPUs the rig keeps off the last one (:func:`keep_off_loop_cpu`):
+that is the core a ``spin``-paced loop takes by default (``pacing.cpu = -1``), where an
+ordinary process gets only the slices the loop gives back and its states would arrive late.
 """
 
 from __future__ import annotations
@@ -38,7 +42,7 @@ from hydroarm.rig.sim_rig import BenchModel
 from hydroarm.rig.timing import Pacer
 from hydroarm.rig.udp import check_loopback
 
-__all__ = ["DEFAULT_PORT", "DEFAULT_SCENARIO", "FaultInjection", "VirtualRig", "serve_virtual"]
+__all__ = ["DEFAULT_PORT", "DEFAULT_SCENARIO", "FaultInjection", "VirtualRig", "keep_off_loop_cpu", "serve_virtual"]
 
 DEFAULT_PORT = 15700
 DEFAULT_SCENARIO = "paper-exp-sine-noload"
@@ -66,6 +70,26 @@ class FaultInjection:
     @property
     def active(self) -> bool:
         return self.drop > 0.0 or self.stall_ms > 0.0
+
+
+def keep_off_loop_cpu() -> tuple[str, set | None]:
+    """Keep this thread off the last CPU it may use (the spin-paced loop's default CPU) when it
+    may use two or more; returns what was done (e.g. "CPUs [0]") and the CPUs to restore after
+    (None: unchanged)."""
+    import os
+
+    try:
+        allowed = os.sched_getaffinity(0)
+    except (AttributeError, OSError):
+        return "any CPU (affinity not available)", None
+    if len(allowed) < 2:
+        return f"CPUs {sorted(allowed)}", None
+    keep = set(allowed) - {max(allowed)}
+    try:
+        os.sched_setaffinity(0, keep)
+    except OSError as exc:
+        return f"CPUs {sorted(allowed)} (affinity refused: {exc.strerror or exc})", None
+    return f"CPUs {sorted(keep)}", set(allowed)
 
 
 class VirtualRig:
@@ -111,6 +135,7 @@ class VirtualRig:
         from hydroarm.rig.timing import realtime_priority
 
         scheduler = realtime_priority(rt_priority)
+        cpus, restore_cpus = keep_off_loop_cpu()
         bench, T, sock, faults = self.bench, self.period, self.sock, self.faults
         identity = P.scenario_identity(self.scenario)  # sent in INFO: a client checks it against its scenario
         rng = np.random.default_rng(faults.seed)
@@ -213,8 +238,13 @@ class VirtualRig:
             finally:
                 if gc_on:
                     gc.enable()
+                if restore_cpus is not None:
+                    import os
+
+                    os.sched_setaffinity(0, restore_cpus)
         st["wall_s"] = time.perf_counter() - t0
         st["scheduler"] = scheduler
+        st["cpus"] = cpus
         st["stopped_by"] = sig.received or ("stop_event" if stop_event is not None and stop_event.is_set()
                                             else "duration")
         self.stats = st
