@@ -65,7 +65,7 @@ def test_rig_run_past_the_threshold_exits_non_zero(tmp_path):
     with VirtualRigProcess(duration=60, scenario=EXP) as vr:
         r = subprocess.run(rig_command("run", "virtual", "--rig-set", f"udp.port={vr.port}",
                                        "--rig-set", "safety.max_missed_deadlines_pct=0",
-                                       "--rig-set", "pacing.mode=hybrid",  # not a pacing test: leave the rig process the CPU
+                                       "--rig-set", "pacing.mode=hybrid",  # leave the rig process the CPU
                                        "--rig-set", "safety.watchdog_periods=1000",
                                        "--rig-set", "safety.late_periods=1000",
                                        "--scenario", EXP, "--duration", "1", "--approach", "0", "--out", str(out)),
