@@ -167,3 +167,47 @@ def test_the_report_names_the_pacing_that_ran(exp, mode):
     line = [s for s in rep.summary().splitlines() if s.startswith("pacing ")]
     assert len(line) == 1 and line[0].startswith(f"pacing {pc['mode']} (") and "stale reads" in line[0]
     assert affinity is None or os.sched_getaffinity(0) == affinity  # restored after the run
+
+
+class _WallRig:
+    """A wall-clocked rig that records the deadline and wait kind each loop read is given."""
+
+    name, clock = "test-wall", "wall"
+
+    def __init__(self, q) -> None:
+        from hydroarm.control.interface import Measurement
+
+        self.m = Measurement(0.0, np.asarray(q, float), np.zeros(3), np.full(6, 5e6), qd_measured=False)
+        self.is_open, self.fresh, self.safe, self.safe_stop_error = True, True, True, None
+        self.calls = []
+
+    def read(self):
+        self.calls.append((None, None, time.perf_counter()))
+        return self.m
+
+    def read_before(self, deadline, busy=True):
+        self.calls.append((deadline, busy, time.perf_counter()))
+        return self.m
+
+    def write(self, u):
+        pass
+
+    def safe_stop(self):
+        return True
+
+    def stats(self):
+        return {}
+
+
+@pytest.mark.parametrize("mode, busy", [("sleep", False), ("hybrid", True)])
+def test_each_wall_clock_read_is_given_the_next_deadline(exp, mode, busy):
+    rig = _WallRig(exp.initial.q)
+    rep = run_loop(rig, ConstantCommand(1e-3, np.zeros(3)), Reference(rig.m.q, np.zeros(3), np.zeros(3)),
+                   samples=60, limits=loose_limits(), handle_signals=False, warmup=0, pacing=mode)
+    loop_reads = [c for c in rig.calls if c[0] is not None]
+    assert len(loop_reads) == rep.samples and {c[1] for c in loop_reads} == {busy}
+    deadlines = np.array([c[0] for c in loop_reads])
+    called = np.array([c[2] for c in loop_reads])
+    assert np.all(deadlines > called)  # always the deadline ahead: the period's end, not its start
+    steps = np.round(np.diff(deadlines) / 1e-3)
+    assert np.all(steps >= 1) and np.allclose(np.diff(deadlines), steps * 1e-3, atol=1e-9)  # on the grid t0 + k·T
