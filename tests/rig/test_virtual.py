@@ -186,3 +186,24 @@ def test_no_rig_answering_is_one_clear_error():
 def test_only_loopback_addresses():
     with pytest.raises(RigError, match="loopback only"):
         UdpRig("192.0.2.1", 15700)  # refused before any socket exists
+
+
+@pytest.mark.wallclock
+def test_the_shipped_virtual_rig_file_reads_fresh_states(exp, tmp_path):
+    """The shipped file's pacing and read (spin, polling until 0.3 ms before the next deadline)
+    against the virtual rig: a stale read only when a state really did not come."""
+    from dataclasses import replace
+
+    from hydroarm.arm import load_arm
+    from hydroarm.rig import load_rig_config
+
+    cfg = load_rig_config("virtual")
+    with VirtualRigProcess(duration=40) as vr:
+        rig = UdpRig.from_section(replace(cfg.udp, port=vr.port, connect_timeout_s=20.0))
+        with rig:
+            ref = reference_table(exp.reference, 1000.0, 3.0, load_arm(), rig.read().q)
+            rep = run_loop(rig, build_rig_controller(exp, "fbsmc", 1000.0), ref, duration=3.0,
+                           limits=loose_limits(), pacing=cfg.pacing.to_pacing())
+    print(rep.summary())
+    assert rep.status == "completed", rep.reason
+    assert rep.watchdog["stale_reads"] <= 0.02 * rep.samples and rep.timing["missed_deadlines_pct"] < 2.0
