@@ -26,9 +26,13 @@ deadlines ≤ 0.5 [%], stale reads ≤ 0.5 [%].
   0.5 [%], no loop on the machine can meet the target at that moment.
 
 The watchdog is set to 1 s and the velocity bound to 10 [rad/s] so that a stall of the shared
-machine shows in the figures instead of ending the run. The virtual rig's own process runs under
-the normal scheduler. Each run's status, the pacing it got (what the OS granted or refused) and
-the machine's load average go to stderr. ``HYDROARM_BENCH_RIG_S`` shortens the runs (a quick look;
+machine shows in the figures instead of ending the run. The virtual rig's own process stands in
+for the bench's hardware clock and runs with ``--rt-priority 40`` (SCHED_FIFO where the OS allows;
+it sleeps most of each period): under the normal scheduler, on a machine whose other work keeps
+both cores busy, it falls behind its own clock (overruns) and its late states show up as the
+loop's stale reads. ``HYDROARM_BENCH_RIG_VIRTUAL`` replaces its options (``""``: the normal
+scheduler). Each run's status, the pacing it got (what the OS granted or refused) and the
+machine's load average go to stderr. ``HYDROARM_BENCH_RIG_S`` shortens the runs (a quick look;
 the figures are for 20 [s]).
 """
 
@@ -46,7 +50,8 @@ import numpy as np
 
 SCENARIO = "paper-exp-sine-noload"
 DURATION = float(os.environ.get("HYDROARM_BENCH_RIG_S", "20"))  # [s]
-VIRTUAL_ARGS = tuple(os.environ.get("HYDROARM_BENCH_RIG_VIRTUAL", "").split())
+# the virtual rig's process stands in for the DAQ's hardware clock: SCHED_FIFO where allowed
+VIRTUAL_ARGS = tuple(os.environ.get("HYDROARM_BENCH_RIG_VIRTUAL", "--rt-priority 40").split())
 
 
 def _start_virtual():
@@ -105,8 +110,11 @@ def _stale_pct(rep) -> float:
 
 
 def _say(label: str, rep) -> None:
+    rig = rep.rig
     print(f"# {label}: {rep.status}: {rep.reason}; {rep.samples} of {rep.periods} periods; pacing "
-          f"{rep.timing['pacing']['describe']}; load average {os.getloadavg()[0]:.2f}", file=sys.stderr)
+          f"{rep.timing['pacing']['describe']}; virtual rig {' '.join(VIRTUAL_ARGS) or 'normal scheduler'}, "
+          f"its overruns {rig.get('rig_overruns')}, phase aligned {rig.get('phase_aligned')} (spread "
+          f"{rig.get('phase_spread_us')} [us]); load average {os.getloadavg()[0]:.2f}", file=sys.stderr)
 
 
 def run() -> dict[str, float]:

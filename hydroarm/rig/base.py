@@ -72,6 +72,12 @@ class Rig(abc.ABC):
         same as :meth:`read`."""
         return self.read()
 
+    def sample_phase(self, period: float) -> float | None:
+        """When this rig's samples arrive on their own clock: a ``time.perf_counter`` time at which
+        one typically arrives (the loop sets its deadlines just after it); None (the default):
+        the loop picks its own phase."""
+        return None
+
     def write(self, volts) -> None:
         """Command the three valves [V] (controller units; each rig maps them to its outputs)."""
         u = np.asarray(volts, dtype=np.float64)

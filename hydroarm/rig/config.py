@@ -174,6 +174,10 @@ class UdpSection:
     read_margin_ms: float = field(0.3, ge=0.0, le=100.0, unit="ms",
                                   doc="in the loop a read polls for this period's state until this long before "
                                       "the next deadline (the controller and the write get the rest)")
+    align_deadlines: bool = field(True, doc="set the loop's deadlines just after the rig's states arrive (as a "
+                                            "DAQ's sample clock paces it) instead of at an arbitrary phase")
+    align_after_ms: float = field(0.2, ge=0.0, le=5.0, unit="ms",
+                                  doc="the loop's deadlines this long after the states' median arrival")
     velocity_cutoff_hz: float = field(40.0, gt=0.0, unit="Hz", doc="velocity estimate low-pass")
 
     def __post_init__(self) -> None:

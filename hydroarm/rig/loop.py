@@ -261,13 +261,18 @@ def run_loop(rig, controller, reference, *, rate_hz: float = 1000.0, duration: f
     paced_by = engage_pacing(pacing, rt_priority)  # affinity, scheduler, memory lock: restored below
     pacer = replace(pacing, mode=paced_by.mode).pacer(T)
     wall_read = paced and not rig_paced and rig.clock == "wall"
+    phase = None
     if wall_read:  # states that queued up during the set-up are taken now, not in the first period
         rig.read()
+        sample_phase = getattr(rig, "sample_phase", None)
+        phase = sample_phase(T) if sample_phase is not None else None
     wall0 = time.perf_counter()
     prev_read = None
     with StopSignals(handle_signals) as sig:
         try:
             pacer.start(lead=2 * T)
+            if phase is not None:  # deadlines just after the rig's samples arrive, from two periods on
+                pacer.t0 = phase + math.ceil((pacer.t0 - phase) / T) * T
             while k < N:
                 ref = ref_at(k)
                 skipped = 0

@@ -12,6 +12,13 @@ socket (``busy``; else it waits in ``select``) until one arrives or until ``read
 (0.3 [ms]) before the loop's next deadline, which leaves the controller and the write their
 time. Only a period in which no new state arrived at all is a stale read (``fresh = False``, the
 previous sample again). ``read()`` outside the loop waits up to ``read_wait`` (0.3 [ms]).
+
+Before its first period the loop asks :meth:`UdpRig.sample_phase`: the rig's states are watched
+for ``align_periods`` (20) periods and the loop's deadlines are put ``align_after`` (0.2 [ms])
+after their median arrival phase, as a hardware-timed DAQ's sample clock would pace it. A state
+then waits for the loop, not the loop for the state, and one that comes up to
+``T − read_margin`` late is still read in its period; at an arbitrary phase, arrivals that jitter
+around the moment the read gives up would be read one period late (stale).
 Sequence gaps count lost states, older ones count reordered states. ``write()`` sends a
 COMMAND; ``safe_stop()`` sends 0 V and BYE.
 
@@ -47,6 +54,17 @@ def check_loopback(host: str) -> None:
         raise RigError(f"the virtual rig is served on loopback only (127.0.0.0/8, ::1, localhost), got {host!r}")
 
 
+def arrival_phase(arrivals, period: float) -> tuple[float, float]:
+    """The median arrival phase of samples sent once a ``period`` [s]: a time (on the arrivals'
+    clock) at which one typically arrives, and the interquartile spread [s] of the phases.
+    Phases are taken around the first arrival's, so a phase near the period's wrap-around is not
+    split in two."""
+    a = np.asarray(arrivals, dtype=np.float64)
+    r = (a - a[0] + 0.5 * period) % period - 0.5 * period
+    p25, p50, p75 = np.percentile(r, [25, 50, 75])
+    return float(a[0] + p50), float(p75 - p25)
+
+
 class UdpRig(Rig):
     """A virtual rig at ``host:port`` (see the module docstring)."""
 
@@ -54,13 +72,17 @@ class UdpRig(Rig):
     clock = "wall"
 
     def __init__(self, host: str = "127.0.0.1", port: int = 15700, *, connect_timeout: float = 5.0,
-                 read_wait: float = 3e-4, read_margin: float = 3e-4, velocity_cutoff_hz: float = 40.0) -> None:
+                 read_wait: float = 3e-4, read_margin: float = 3e-4, align_after: float | None = 2e-4,
+                 align_periods: int = 20, velocity_cutoff_hz: float = 40.0) -> None:
         super().__init__()
         check_loopback(host)
         self.address = ("127.0.0.1" if host == "localhost" else host, int(port))
         self.connect_timeout = float(connect_timeout)
         self.read_wait = float(read_wait)
         self.read_margin = float(read_margin)
+        self.align_after = None if align_after is None else float(align_after)
+        self.align_periods = int(align_periods)
+        self.phase_stats: dict = {}
         self.velocity_cutoff_hz = float(velocity_cutoff_hz)
         self.sock: socket.socket | None = None
         self.info = None
@@ -70,7 +92,9 @@ class UdpRig(Rig):
     def from_section(cls, s) -> UdpRig:
         """From a rig TOML's ``[udp]`` section (:class:`~hydroarm.rig.config.UdpSection`)."""
         return cls(s.host, s.port, connect_timeout=s.connect_timeout_s, read_wait=s.read_wait_ms * 1e-3,
-                   read_margin=s.read_margin_ms * 1e-3, velocity_cutoff_hz=s.velocity_cutoff_hz)
+                   read_margin=s.read_margin_ms * 1e-3,
+                   align_after=s.align_after_ms * 1e-3 if s.align_deadlines else None,
+                   velocity_cutoff_hz=s.velocity_cutoff_hz)
 
     def _reset_counters(self) -> None:
         self.seq = 0
@@ -230,6 +254,28 @@ class UdpRig(Rig):
         self.stale += not fresh
         return self._m
 
+    def sample_phase(self, period: float) -> float | None:
+        """Watch the states for ``align_periods`` periods (polling, bounded) and return a
+        ``time.perf_counter`` time ``align_after`` past their median arrival phase; None if
+        alignment is off or fewer than 5 states came."""
+        if self.align_after is None or not self.is_open:
+            return None
+        clock = time.perf_counter
+        self._take_states()  # what queued up before: its arrival times are not the rig's phase
+        arrivals = []
+        end = clock() + self.align_periods * period
+        while clock() < end:
+            if self._take_states():
+                arrivals.append(clock())
+        if len(arrivals) < 5:
+            self.phase_stats = {"phase_aligned": False, "phase_states_seen": len(arrivals)}
+            return None
+        when, spread = arrival_phase(arrivals, period)
+        self.phase_stats = {"phase_aligned": True, "phase_states_seen": len(arrivals),
+                            "phase_spread_us": round(spread * 1e6, 1),
+                            "deadline_after_arrival_us": round(self.align_after * 1e6, 1)}
+        return when + self.align_after
+
     def _write(self, u: np.ndarray) -> None:
         if not self.is_open:
             raise RigError("udp rig: write() before open()")
@@ -254,4 +300,4 @@ class UdpRig(Rig):
     def stats(self) -> dict:
         return {"states_received": self.states, "states_lost": self.lost, "states_reordered": self.reordered,
                 "bad_datagrams": self.bad, "stale_reads": self.stale, "rig_hold_expired": self.hold_expired,
-                "rig_overruns": self.rig_overruns}
+                "rig_overruns": self.rig_overruns, **self.phase_stats}

@@ -115,3 +115,23 @@ def test_the_read_gives_up_on_time(rig, busy):
         r.read_before(deadline, busy=busy)
         late.append(time.perf_counter() - (deadline - r.read_margin))
     assert min(late) >= 0.0 and np.median(late) < 2e-4, late  # within 0.2 ms of when it should give up
+
+
+def test_arrival_phase_is_the_median_phase_across_the_wrap_around():
+    from hydroarm.rig.udp import arrival_phase
+
+    rng = np.random.default_rng(7)
+    T = 1e-3
+    for phase in (0.0, 1e-5, 4.9e-4, 9.95e-4, 3.3e-4):
+        t0 = 1234.5 + phase
+        k = np.sort(rng.choice(40, size=25, replace=False))  # some periods bring no state
+        jitter = rng.uniform(-2e-5, 2e-5, k.size)
+        jitter[3::6] += rng.uniform(1e-4, 4e-4, jitter[3::6].size)  # a few late ones
+        when, spread = arrival_phase(t0 + k * T + jitter, T)
+        # brute force: the phase the arrivals are closest to, on a 1 us grid of the period
+        grid = np.arange(1000) * 1e-6
+        d = (t0 + k * T + jitter)[:, None] - grid[None, :]
+        dist = np.abs((d + T / 2) % T - T / 2)
+        best = grid[np.argmin(np.median(dist, axis=0))]
+        assert abs(((when - best) + T / 2) % T - T / 2) < 3e-5, (phase, when % T, best)
+        assert 0.0 <= spread < 2e-4
