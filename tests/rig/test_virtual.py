@@ -201,7 +201,7 @@ def test_the_shipped_virtual_rig_file_reads_fresh_states(exp, tmp_path):
     from hydroarm.rig import load_rig_config
 
     cfg = load_rig_config("virtual")
-    with VirtualRigProcess(duration=40) as vr:
+    with VirtualRigProcess("--rt-priority", "40", duration=40) as vr:  # beside spin, as docs/rig.md says
         rig = UdpRig.from_section(replace(cfg.udp, port=vr.port, connect_timeout_s=20.0))
         with rig:
             ref = reference_table(exp.reference, 1000.0, 3.0, load_arm(), rig.read().q)
