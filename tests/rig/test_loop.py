@@ -149,3 +149,67 @@ def test_reference_table_approach_is_continuous(exp, paper_arm):
     # at the hand-over the approach meets the scenario's trajectory in position and velocity
     assert np.allclose(q_d[2000], np.radians([0.0, 50.0, 40.0]), atol=1e-9)
     assert np.abs(np.diff(q_d, axis=0)).max() < 3e-3 and np.abs(np.diff(qd_d, axis=0)).max() < 1e-2
+
+
+@pytest.mark.parametrize("mode", ["sleep", "hybrid", "spin"])
+def test_the_report_names_the_pacing_that_ran(exp, mode):
+    from hydroarm.rig.timing import Pacing
+
+    rig = SimRig(exp)
+    ctrl = ConstantCommand(1e-3, [0.0, 0.0, 0.0])
+    affinity = os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else None
+    rep = run_loop(rig, ctrl, Reference(np.asarray(exp.initial.q), np.zeros(3), np.zeros(3)), samples=100,
+                   limits=loose_limits(), realtime=True, handle_signals=False, warmup=0,
+                   pacing=Pacing(mode, rt_priority=0, lock_memory=False))
+    pc = rep.timing["pacing"]
+    assert rep.status == "completed" and pc["requested"] == mode
+    assert pc["mode"] == mode or (mode == "spin" and pc["mode"] == "hybrid" and pc["fallback"])
+    line = [s for s in rep.summary().splitlines() if s.startswith("pacing ")]
+    assert len(line) == 1 and line[0].startswith(f"pacing {pc['mode']} (") and "stale reads" in line[0]
+    assert affinity is None or os.sched_getaffinity(0) == affinity  # restored after the run
+
+
+class _WallRig:
+    """A wall-clocked rig that records the deadline and wait kind each loop read is given."""
+
+    name, clock = "test-wall", "wall"
+
+    def __init__(self, q) -> None:
+        from hydroarm.control.interface import Measurement
+
+        self.m = Measurement(0.0, np.asarray(q, float), np.zeros(3), np.full(6, 5e6), qd_measured=False)
+        self.is_open, self.fresh, self.safe, self.safe_stop_error = True, True, True, None
+        self.calls = []
+
+    def read(self):
+        self.calls.append((None, None, time.perf_counter()))
+        return self.m
+
+    def read_before(self, deadline, busy=True):
+        self.calls.append((deadline, busy, time.perf_counter()))
+        return self.m
+
+    def write(self, u):
+        pass
+
+    def safe_stop(self):
+        return True
+
+    def stats(self):
+        return {}
+
+
+@pytest.mark.parametrize("mode, busy", [("sleep", False), ("hybrid", True)])
+def test_each_wall_clock_read_is_given_the_next_deadline(exp, mode, busy):
+    rig = _WallRig(exp.initial.q)
+    rep = run_loop(rig, ConstantCommand(1e-3, np.zeros(3)), Reference(rig.m.q, np.zeros(3), np.zeros(3)),
+                   samples=60, limits=loose_limits(), handle_signals=False, warmup=0, pacing=mode)
+    loop_reads = [c for c in rig.calls if c[0] is not None]
+    assert len(loop_reads) == rep.samples and {c[1] for c in loop_reads} == {busy}
+    deadlines = np.array([c[0] for c in loop_reads])
+    called = np.array([c[2] for c in loop_reads])
+    # the deadline ahead, the period's end, not its start (a stall of this shared machine between
+    # the wake-up and the read can make a few reads late)
+    assert np.median(deadlines - called) > 0.0
+    steps = np.round(np.diff(deadlines) / 1e-3)
+    assert np.all(steps >= 1) and np.allclose(np.diff(deadlines), steps * 1e-3, atol=1e-9)  # on the grid t0 + k·T

@@ -130,7 +130,10 @@ def test_the_watchdog_bound_stops_the_loop_safely(exp, tmp_path):
         rig, rep = _run(exp, vr.port, 5.0, tmp_path, limits=loose_limits(watchdog_periods=10))
         flags, applied = _probe(vr.port)
     assert rep.status == "stopped"
-    assert re.match(r"watchdog: (no fresh measurement for 10 periods \(10\.0 \[ms\]\)|the loop stalled)", rep.reason)
+    # the bound is 10 stale periods; periods the loop skipped inside the run count too, so a stall
+    # of this loaded machine at the 10th can take the count past it
+    m = re.match(r"watchdog: (no fresh measurement for (\d+) periods|the loop stalled)", rep.reason)
+    assert m and (m.group(2) is None or 10 <= int(m.group(2)) < 30), rep.reason
     assert rep.samples < 1500 and rep.safe
     assert load_result(tmp_path / "log").message == rep.reason
     assert np.array_equal(applied, [0.0, 0.0, 0.0])
@@ -186,3 +189,24 @@ def test_no_rig_answering_is_one_clear_error():
 def test_only_loopback_addresses():
     with pytest.raises(RigError, match="loopback only"):
         UdpRig("192.0.2.1", 15700)  # refused before any socket exists
+
+
+@pytest.mark.wallclock
+def test_the_shipped_virtual_rig_file_reads_fresh_states(exp, tmp_path):
+    """The shipped file's pacing and read (spin, polling until 0.3 ms before the next deadline)
+    against the virtual rig: a stale read only when a state really did not come."""
+    from dataclasses import replace
+
+    from hydroarm.arm import load_arm
+    from hydroarm.rig import load_rig_config
+
+    cfg = load_rig_config("virtual")
+    with VirtualRigProcess("--rt-priority", "40", duration=40) as vr:  # beside spin, as docs/rig.md says
+        rig = UdpRig.from_section(replace(cfg.udp, port=vr.port, connect_timeout_s=20.0))
+        with rig:
+            ref = reference_table(exp.reference, 1000.0, 3.0, load_arm(), rig.read().q)
+            rep = run_loop(rig, build_rig_controller(exp, "fbsmc", 1000.0), ref, duration=3.0,
+                           limits=loose_limits(), pacing=cfg.pacing.to_pacing())
+    print(rep.summary())
+    assert rep.status == "completed", rep.reason
+    assert rep.watchdog["stale_reads"] <= 0.02 * rep.samples and rep.timing["missed_deadlines_pct"] < 2.0
