@@ -26,7 +26,7 @@ from typing import Any
 
 from hydroarm.errors import ScenarioError
 
-__all__ = ["apply_overrides", "build", "field", "parse_value", "to_dict", "validate"]
+__all__ = ["apply_overrides", "build", "resolve_shipped", "field", "parse_value", "to_dict", "validate"]
 
 
 def field(default=dataclasses.MISSING, *, unit: str | tuple[str, ...] = "", ge=None, gt=None, le=None, lt=None,
@@ -210,3 +210,19 @@ def apply_overrides(data: dict, overrides: Mapping[str, Any] | None) -> dict:
             node = child
         node[parts[-1]] = value
     return out
+
+
+def resolve_shipped(name_or_path, folder, what: str):
+    """A configuration file: a path (anything ending in ``.toml`` or existing), else the shipped
+    ``folder/<name>.toml``; ScenarioError listing the shipped names otherwise. ``what`` names the
+    kind in the message (``"study"``, ``"tune"``)."""
+    from pathlib import Path
+
+    p = Path(name_or_path)
+    if p.suffix == ".toml" or p.exists():
+        return p
+    shipped = Path(folder) / f"{name_or_path}.toml"
+    if shipped.is_file():
+        return shipped
+    names = ", ".join(sorted(q.stem for q in Path(folder).glob("*.toml")))
+    raise ScenarioError(f"unknown {what} {str(name_or_path)!r}: not a file; shipped {what} files: {names}")

@@ -43,7 +43,7 @@ from typing import Any
 import numpy as np
 
 from hydroarm.errors import ScenarioError
-from hydroarm.schema import build, field
+from hydroarm.schema import build, field, resolve_shipped
 from hydroarm.sim.plant import DEFAULT_STUDY_INTEGRATOR
 
 __all__ = ["STUDY_DEFAULTS", "Case", "Study", "load_study"]
@@ -226,14 +226,7 @@ def _read_toml(path: Path) -> tuple[dict, str]:
 
 def resolve_path(name_or_path: str | Path) -> Path:
     """A shipped study name (``robustness``) or a path."""
-    p = Path(name_or_path)
-    if p.suffix == ".toml" or p.exists():
-        return p
-    shipped = STUDY_DIR / f"{name_or_path}.toml"
-    if shipped.is_file():
-        return shipped
-    names = ", ".join(sorted(q.stem for q in STUDY_DIR.glob("*.toml")))
-    raise ScenarioError(f"unknown study {str(name_or_path)!r}: not a file; shipped studies: {names}")
+    return resolve_shipped(name_or_path, STUDY_DIR, "study")
 
 
 def _scenario_source(name: str, study_dir: Path) -> str:

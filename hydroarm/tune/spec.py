@@ -40,7 +40,7 @@ from pathlib import Path
 from typing import Any
 
 from hydroarm.errors import HydroarmError, ScenarioError
-from hydroarm.schema import build, field
+from hydroarm.schema import build, field, resolve_shipped
 
 try:
     import tomllib
@@ -195,14 +195,7 @@ def param_names(key: str, gp: GainParam) -> list[str]:
 
 def resolve_path(name_or_path: str | Path) -> Path:
     """A shipped tune name (``afbsmc-robust``) or a path."""
-    p = Path(name_or_path)
-    if p.suffix == ".toml" or p.exists():
-        return p
-    shipped = TUNE_DIR / f"{name_or_path}.toml"
-    if shipped.is_file():
-        return shipped
-    names = ", ".join(sorted(q.stem for q in TUNE_DIR.glob("*.toml")))
-    raise ScenarioError(f"unknown tune {str(name_or_path)!r}: not a file; shipped tunes: {names}")
+    return resolve_shipped(name_or_path, TUNE_DIR, "tune")
 
 
 def _study_source(name: str, folder: Path) -> str:
