@@ -13,7 +13,7 @@ from __future__ import annotations
 import signal
 import sys
 
-from hydroarm.errors import HydroarmError, install_stop_handlers, interrupt_handled
+from hydroarm.errors import HydroarmError, install_stop_handlers, interrupt_handled, pending_stop
 
 install_stop_handlers()  # before anything slow: Ctrl-C at any moment ends with exit 130
 try:
@@ -67,10 +67,20 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{command}: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM as Interrupted: exit 128 + the signal
-        interrupt_handled()
-        signum = getattr(exc, "signum", signal.SIGINT)
-        print(f"{command}: {'interrupted' if signum == signal.SIGINT else 'terminated'}", file=sys.stderr)
-        return 128 + int(signum)
+        return _interrupted(command, getattr(exc, "signum", signal.SIGINT))
+    except Exception:
+        signum = pending_stop()
+        if signum is None:  # a programming error: keep its traceback
+            raise
+        # the interrupt was swallowed by a library (an import guarded by ``except BaseException``)
+        # and came back as another error: it is still Ctrl-C / SIGTERM
+        return _interrupted(command, signum)
+
+
+def _interrupted(command: str, signum: int) -> int:
+    interrupt_handled()
+    print(f"{command}: {'interrupted' if signum == signal.SIGINT else 'terminated'}", file=sys.stderr)
+    return 128 + int(signum)
 
 
 if __name__ == "__main__":

@@ -136,3 +136,11 @@ def interrupt_handled() -> None:
     """The interrupt raised by a stop signal has been caught: stop repeating the signal."""
     global _pending
     _pending = None  # one assignment: no lock, so a signal handled meanwhile cannot deadlock here
+
+
+def pending_stop() -> int | None:
+    """The stop signal received and not yet handled, else None. A library that catches every
+    ``BaseException`` around an import (trimesh does, to defer a missing optional dependency)
+    turns the :class:`Interrupted` into an unrelated error a moment later: the CLI asks this
+    to tell such an error from a real one."""
+    return _pending

@@ -266,6 +266,41 @@ def test_sigint_in_the_first_second_always_stops_the_run(good, tmp_path):
     assert time.monotonic() - t_start < 90.0
 
 
+_SWALLOWED = """
+import os, signal, sys, time
+from hydroarm import cli
+
+def command(args):
+    if args.send:
+        try:  # as trimesh guards its optional imports: the interrupt is kept as an object
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(5.0)
+        except BaseException as exc:
+            wrapped = exc
+    raise TypeError("unsupported operand type(s) for |: 'ExceptionWrapper' and 'NoneType'")
+
+class Parser:
+    def parse_args(self, argv):
+        return type("Args", (), {"command": "run", "func": staticmethod(command), "send": argv == ["send"]})()
+
+cli.build_parser = Parser
+sys.exit(cli.main(sys.argv[1:]))
+"""
+
+
+@pytest.mark.parametrize("send", [True, False])
+def test_an_interrupt_a_library_swallowed_is_still_an_interrupt(send):
+    """Ctrl-C during an import that a library guards with ``except BaseException`` (trimesh, under
+    yourdfpy) comes back as an unrelated error: it still ends with exit 130 and one line. The
+    same error without a signal is a programming error and keeps its traceback."""
+    r = subprocess.run([sys.executable, "-c", _SWALLOWED, *(["send"] if send else [])], capture_output=True,
+                       text=True, timeout=60)
+    if send:
+        assert one_line_error(r, code=130) == "hydroarm run: interrupted"
+    else:
+        assert r.returncode == 1 and "Traceback" in r.stderr and "ExceptionWrapper" in r.stderr
+
+
 def _compare_results(out, names):
     """Status of each controller's result in a comparison folder (None: no result)."""
     return {n: (load_result(out / n).status if (out / n / "result.npz").exists() else None) for n in names}

@@ -10,7 +10,7 @@ import numpy as np
 
 from hydroarm.sim import load_result
 
-from .helpers import EXP, VirtualRigProcess, rig_command
+from .helpers import EXP, VirtualRigProcess, rig_command, wait_for
 
 
 def _start_run(*args, timeout=90.0):
@@ -35,7 +35,8 @@ def test_sigint_to_rig_run_stops_safely_with_a_readable_log(tmp_path):
                                "--scenario", EXP, "--controller", "fbsmc",
                                "--duration", "20", "--out", str(out))
         assert "fbsmc on virtual (udp, wall clock)" in banner, banner
-        time.sleep(2.0)
+        # the banner comes before the kernels load (seconds on a loaded machine): wait for the loop
+        assert wait_for(lambda: _raw_count(out) > 1500, timeout=60.0), "the loop did not start"
         p.send_signal(signal.SIGINT)
         stdout, stderr = p.communicate(timeout=30)
         counters = vr.stop()
@@ -53,7 +54,7 @@ def test_sigterm_to_rig_run_on_the_sim_rig(tmp_path):
                            "--rig-set", "safety.velocity_limit_rad_s=[10, 10, 10]",
                            "--scenario", EXP, "--controller", "fbsmc", "--duration", "20", "--out", str(out))
     assert "fbsmc on sim (sim, simulated clock)" in banner, banner
-    time.sleep(1.5)
+    assert wait_for(lambda: _raw_count(out) > 800, timeout=60.0), "the loop did not start"
     p.send_signal(signal.SIGTERM)
     stdout, stderr = p.communicate(timeout=30)
     assert p.returncode == 143, (stdout, stderr)
@@ -92,8 +93,6 @@ def test_rig_recover_after_sigkill_gives_a_result_report_and_play_accept(tmp_pat
     as far as the log knows); ``rig recover`` rebuilds the folder from its raw rows."""
     import os
     import sys
-
-    from .helpers import wait_for
 
     out = tmp_path / "run"
     p = subprocess.Popen(rig_command("run", "sim", "--rig-set", "safety.watchdog_periods=1000",
