@@ -278,15 +278,10 @@ class ArmActuators(v.Replaceable):
         )
 
     def _kappas(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        y, ja = self.actuator_positions(q)
-        beta = self.fluid.bulk_modulus
-        k1 = np.empty(3)
-        k2 = np.empty(3)
-        for i, act in enumerate(self.actuators):
-            v1, v2 = act.volumes(y[i])
-            k1[i] = beta * act.area_1 / v1  # κ1 = β A1 / V1 (Eq. 15)
-            k2[i] = beta * act.area_2 / v2  # κ2 = β A2 / V2
-        return k1, k2, ja
+        """(κ1, κ2, J_a), each (3,), at q: κ_i = β A_i / V_i (Eq. 15, the compiled kernel)."""
+        out = np.empty((3, 3))
+        kernel.actuator_stiffnesses(q, self.packed_params, out)
+        return out[0], out[1], out[2]
 
     def control_terms(self, q, qd, p, u_sign) -> ControlTerms:
         """(x3, F1, F2, Ja), each (3,), of Eq. 15–16 for these nominal parameters.
@@ -294,19 +289,14 @@ class ArmActuators(v.Replaceable):
         x3 = A1 P1 − A2 P2; F1 = −(κ1 A1 + κ2 A2) J_a; F2 = κ1 ξ1 + κ2 ξ2 (k_q included,
         ξ_i ≥ k_q sqrt(xi_floor_pressure), Remark 2); Ja = dy/dq. ``u_sign`` (3,) selects the
         square-root branch (≥ 0: supply → chamber 1). ``qd`` is accepted for a uniform
-        signature; the terms do not depend on it.
+        signature; the terms do not depend on it. The compiled kernel the controllers run
+        (:func:`hydroarm.actuators.kernel.actuator_terms`).
         """
         q, p, u_sign = _vec("q", q), _vec("p", p, 6), _vec("u_sign", u_sign)
         _vec("qd", qd)
-        k1, k2, ja = self._kappas(q)
-        x3 = self.actuator_forces(p)
-        F1 = np.empty(3)
-        F2 = np.empty(3)
-        for i, (act, valve) in enumerate(zip(self.actuators, self.valves, strict=True)):
-            F1[i] = -(k1[i] * act.area_1 + k2[i] * act.area_2) * ja[i]  # Eq. 16
-            xi1, xi2 = valve.xi(p[2 * i], p[2 * i + 1], u_sign[i], self.supply, self.xi_floor_pressure)
-            F2[i] = k1[i] * xi1 + k2[i] * xi2  # Eq. 16
-        return ControlTerms(x3, F1, F2, ja)
+        out = np.empty((4, 3))
+        kernel.actuator_terms(q, p, self.packed_params, float(self.xi_floor_pressure), u_sign, out)
+        return ControlTerms(out[0], out[1], out[2], out[3])
 
     def force_rate_leakage(self, q, p) -> np.ndarray:
         """Δ_leak (3,): the modelled leakage's part of ẋ3 [N·m/s, N·m/s, N/s] (see module doc)."""
@@ -352,10 +342,8 @@ class ArmActuators(v.Replaceable):
 
     def hydraulic_stiffness(self, q) -> np.ndarray:
         """Joint-space oil-column stiffness (3,) [N·m/rad]: β (A1²/V1 + A2²/V2) J_a²."""
-        k1, k2, ja = self._kappas(_vec("q", q))
-        a1 = np.array([a.area_1 for a in self.actuators])
-        a2 = np.array([a.area_2 for a in self.actuators])
-        return (k1 * a1 + k2 * a2) * ja * ja
+        terms = self.control_terms(q, np.zeros(3), np.zeros(6), np.ones(3))
+        return -terms.F1 * terms.Ja  # −F1 J_a (Eq. 16)
 
     def hydraulic_natural_frequencies(self, q, inertia_diag) -> np.ndarray:
         """ω_h (3,) [rad/s] = sqrt(β (A1²/V1 + A2²/V2) J_a² / J) for joint inertias J (3,)

@@ -14,11 +14,19 @@ The paper's ``V2 = V02 − A2 y`` is the same law with its V02 = our V02 + A2 y_
 volumes are the volumes at the stops, hose included; travel outside [y_min, y_max] is clipped
 in the volumes (the end stops are the simulator's business).
 
-Eq. 8, the volume pair of Eq. 9–10 and the brackets of Eq. 9–10 are written once, as the
-compiled scalars :func:`actuator_force`, :func:`chamber_volumes` and :func:`net_inflows` (on
-:mod:`hydroarm.actuators.chamber`'s laws); the actuator kernel (:mod:`hydroarm.actuators.kernel`)
-and the controllers' kernels call them, and :class:`HydraulicActuator`'s methods are their numpy
-ufuncs.
+The controller's model of the same actuator (Eq. 15–16) differentiates x3 along these laws:
+
+    κ_i = β A_i / V_i,   F1 = −(κ1 A1 + κ2 A2) J_a,   F2 = κ1 ξ1 + κ2 ξ2   (Eq. 15–16)
+
+so that ẋ3 = F1 q̇ + F2 U away from the leakages, the relief and the cavitation floor.
+
+Eq. 8, the volume pair of Eq. 9–10, the brackets of Eq. 9–10 and the terms of Eq. 15–16 are
+written once, as the compiled scalars :func:`actuator_force`, :func:`chamber_volumes`,
+:func:`net_inflows` (on :mod:`hydroarm.actuators.chamber`'s laws), :func:`oil_stiffnesses`,
+:func:`velocity_coefficient` and :func:`command_coefficient`; the actuator kernel
+(:mod:`hydroarm.actuators.kernel`) composes them (its ``control_terms`` for the controllers'
+kernels and ``ArmActuators.control_terms``), and :class:`HydraulicActuator`'s methods are their
+numpy ufuncs.
 """
 
 from __future__ import annotations
@@ -57,6 +65,28 @@ def net_inflows(yd, p1, p2, q1v, q2v, a1, a2, c_in, c_ex1, c_ex2, pr, q1r, q2r):
     q1 = q1v - a1 * yd - leak - leakage_flow(c_ex1, p1, pr) - q1r
     q2 = -q2v + a2 * yd + leak - leakage_flow(c_ex2, p2, pr) - q2r
     return q1, q2
+
+
+@njit(cache=True, inline="always")
+def oil_stiffnesses(a1, a2, v1, v2, beta):
+    """(κ1, κ2) = (β A1 / V1, β A2 / V2) [N/m³ or N·m/m³] (Eq. 15): the rate of x3 per unit net
+    inflow into each chamber, ẋ3 = κ1 q1 − κ2 q2 (A_i dP_i/dt with dP_i/dt = β q_i / V_i)."""
+    return beta * a1 / v1, beta * a2 / v2
+
+
+@njit(cache=True, inline="always")
+def velocity_coefficient(k1, k2, a1, a2, ja):
+    """F1 = −(κ1 A1 + κ2 A2) J_a (Eq. 16): the coefficient of q̇ in ẋ3 (the piston's
+    displacement flows A_i J_a q̇ through κ_i)."""
+    return -(k1 * a1 + k2 * a2) * ja  # Eq. 16
+
+
+@njit(cache=True, inline="always")
+def command_coefficient(k1, k2, xi1, xi2):
+    """F2 = κ1 ξ1 + κ2 ξ2 (Eq. 16): the coefficient of U in ẋ3 for the valve factors ξ_i
+    (ξ1 U = Q1 into chamber 1, ξ2 U = Q2 out of chamber 2; :func:`~hydroarm.actuators.
+    servo_valve.xi_1`, :func:`~hydroarm.actuators.servo_valve.xi_2`)."""
+    return k1 * xi1 + k2 * xi2  # Eq. 16
 
 
 @ufunc

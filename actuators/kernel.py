@@ -3,10 +3,10 @@
 The simulator's RK4 evaluates the actuators four times per step (800 000 times in the paper's
 20 s run at 1e-4 s), so this module composes, for the three actuators at once, the compiled
 scalar laws of the component modules — :mod:`~hydroarm.actuators.base_actuator` (Eq. 8, the
-Eq. 9–10 volumes and brackets), :mod:`~hydroarm.actuators.chamber` (Eq. 9–10),
-:mod:`~hydroarm.actuators.servo_valve` (Eq. 11–13), :mod:`~hydroarm.actuators.orifice`,
-:mod:`~hydroarm.actuators.fluid`, :mod:`~hydroarm.actuators.relief_valve`,
-:mod:`~hydroarm.actuators.friction` and :mod:`~hydroarm.actuators.linkage` (Eq. 3–4) — and
+Eq. 9–10 volumes and brackets, the controller's terms of Eq. 15–16),
+:mod:`~hydroarm.actuators.chamber` (Eq. 9–10), :mod:`~hydroarm.actuators.servo_valve` (Eq. 11–13),
+:mod:`~hydroarm.actuators.orifice`, :mod:`~hydroarm.actuators.fluid`,
+:mod:`~hydroarm.actuators.relief_valve`, :mod:`~hydroarm.actuators.friction` and :mod:`~hydroarm.actuators.linkage` (Eq. 3–4) — and
 writes none of them again. Every parameter is read from one flat float64 array built by
 :func:`pack` (or ``ArmActuators.packed_params``). All arrays are float64, C-contiguous; the
 functions allocate nothing and write into ``out`` arrays the caller preallocates, so they can be
@@ -26,6 +26,11 @@ Signatures (q, qd: joint angle [rad] / velocity [rad/s], shape (3,); p: chamber 
     tau (3,) ← joint torques [N·m]: J_a (A1 P1 − A2 P2 − F_f(J_a q̇)) (Eq. 5, 8 with friction).
 ``actuator_positions(q, prm, y, ja) -> None``
     y (3,) ← actuator positions [rad, rad, m], ja (3,) ← J_a = dy/dq [1, 1, m/rad] (Eq. 3–4, 6).
+``actuator_terms(q, p, prm, floor, u_sign, out) -> None``
+    out (4, 3) ← the controller's terms x3, F1, F2, J_a of Eq. 15–16 (``ArmActuators.control_terms``;
+    the controllers' kernel calls the per-actuator :func:`control_terms` inline).
+``actuator_stiffnesses(q, prm, out) -> None``
+    out (3, 3) ← κ1, κ2 (Eq. 15) and J_a.
 
 Pressures are absolute; the hinge is valid for 0 < q3 < π. Positions past a stop clip the swept
 volume at zero (the end stops themselves are the simulator's). Compiled with ``cache=True``: the
@@ -39,12 +44,19 @@ by the ``G_*`` constants. Both are declared once below (:func:`hydroarm._layout.
 from __future__ import annotations
 
 import numpy as np
-from hydroarm.actuators.base_actuator import actuator_force, chamber_volumes, net_inflows
+from hydroarm.actuators.base_actuator import (
+    actuator_force,
+    chamber_volumes,
+    command_coefficient,
+    net_inflows,
+    oil_stiffnesses,
+    velocity_coefficient,
+)
 from hydroarm.actuators.chamber import pressure_rate
 from hydroarm.actuators.friction import friction_force
 from hydroarm.actuators.linkage import hinge_jacobian, hinge_length
 from hydroarm.actuators.relief_valve import relief_flow
-from hydroarm.actuators.servo_valve import flow_1, flow_2, saturate, spool_acceleration
+from hydroarm.actuators.servo_valve import flow_1, flow_2, saturate, spool_acceleration, xi_1, xi_2
 from numba import njit
 
 from hydroarm._layout import layout
@@ -145,6 +157,49 @@ def volumes(y, prm, b):
 def force(p1, p2, prm, b):
     """x3 = A1 P1 − A2 P2 of actuator block b (Eq. 8)."""
     return actuator_force(prm[b + I_A1], p1, prm[b + I_A2], p2)
+
+
+@njit(cache=True, inline="always")
+def stiffnesses(qi, prm, b):
+    """(κ1, κ2, J_a) of actuator block b at joint angle qi: κ_i = β A_i / V_i (Eq. 15)."""
+    y, ja = position(qi, prm, b)
+    v1, v2 = volumes(y, prm, b)
+    k1, k2 = oil_stiffnesses(prm[b + I_A1], prm[b + I_A2], v1, v2, prm[G_BETA])
+    return k1, k2, ja
+
+
+@njit(cache=True, inline="always")
+def control_terms(qi, p1, p2, prm, b, floor):
+    """(x3, F1, F2 for U ≥ 0, F2 for U < 0, J_a) of actuator block b (Eq. 15–16) at joint angle
+    qi and pressures p1, p2, with ξ_i ≥ k_q sqrt(floor) (Remark 2; ``floor`` [Pa]). U ≥ 0 is the
+    branch supply → chamber 1."""
+    k1, k2, ja = stiffnesses(qi, prm, b)
+    ps = prm[G_PS]
+    pr = prm[G_PR]
+    kq = prm[b + I_KQ]
+    f1 = velocity_coefficient(k1, k2, prm[b + I_A1], prm[b + I_A2], ja)
+    f2p = command_coefficient(k1, k2, xi_1(True, p1, ps, pr, kq, floor), xi_2(True, p2, ps, pr, kq, floor))
+    f2n = command_coefficient(k1, k2, xi_1(False, p1, ps, pr, kq, floor), xi_2(False, p2, ps, pr, kq, floor))
+    return force(p1, p2, prm, b), f1, f2p, f2n, ja
+
+
+@njit(cache=True)
+def actuator_terms(q, p, prm, floor, u_sign, out):
+    """out (4, 3) ← rows x3, F1, F2 (the branch of u_sign: ≥ 0 supply → chamber 1), J_a of the
+    three actuators (Eq. 15–16, Remark 2's floor [Pa])."""
+    for i in range(3):
+        x3, f1, f2p, f2n, ja = control_terms(q[i], p[2 * i], p[2 * i + 1], prm, i * NA, floor)
+        out[0, i] = x3
+        out[1, i] = f1
+        out[2, i] = f2p if u_sign[i] >= 0.0 else f2n
+        out[3, i] = ja
+
+
+@njit(cache=True)
+def actuator_stiffnesses(q, prm, out):
+    """out (3, 3) ← rows κ1, κ2 (Eq. 15), J_a of the three actuators at q."""
+    for i in range(3):
+        out[0, i], out[1, i], out[2, i] = stiffnesses(q[i], prm, i * NA)
 
 
 @njit(cache=True)

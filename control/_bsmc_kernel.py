@@ -3,8 +3,9 @@
 One numba call evaluates the whole control law of :mod:`hydroarm.control.bsmc` for the three
 joints with scalar arithmetic (small-array numpy costs more in call overhead than the maths at
 this size). It reads the nominal actuator parameters from the flat array
-``ArmActuators.packed_params`` (layout: :mod:`hydroarm.actuators.kernel`), so the actuator terms
-(x3, F1, F2, J_a of Eq. 15–16) are computed here without Python loops.
+``ArmActuators.packed_params`` (layout: :mod:`hydroarm.actuators.kernel`) and takes the actuator
+terms (x3, F1, F2, J_a of Eq. 15–16) from that kernel's ``control_terms``, inlined here, the same
+code ``ArmActuators.control_terms`` runs (``actuator_terms`` is that kernel's, re-exported).
 
 ``gains`` rows (each shape (3,), per joint): ``G_LAMBDA`` λ, ``G_PHI1`` φ1, ``G_K2`` K2,
 ``G_GAMMA`` Γ, ``G_ETA2`` η2, ``G_PHI2`` φ2. ``scal``: ``S_DT`` dt [s], ``S_CF`` the low-pass
@@ -22,8 +23,7 @@ import math
 
 import numpy as np
 from hydroarm.actuators import kernel as act
-from hydroarm.actuators.base_actuator import actuator_force
-from hydroarm.actuators.servo_valve import xi_1, xi_2
+from hydroarm.actuators.kernel import actuator_terms as actuator_terms
 from numba import njit
 
 from hydroarm._layout import layout
@@ -61,39 +61,6 @@ def _sat(s, phi):
     if x < -1.0:
         return -1.0
     return x
-
-
-@njit(cache=True, inline="always")
-def _terms(i, qi, p1, p2, prm, floor):
-    """(x3, F1, F2 for U >= 0, F2 for U < 0, J_a) of actuator i (Eq. 15–16, Remark 2)."""
-    b = i * act.NA
-    y, ja = act.position(qi, prm, b)
-    a1 = prm[b + act.I_A1]
-    a2 = prm[b + act.I_A2]
-    v1, v2 = act.volumes(y, prm, b)
-    beta = prm[act.G_BETA]
-    k1 = beta * a1 / v1  # κ1 = β A1 / V1
-    k2 = beta * a2 / v2  # κ2 = β A2 / V2
-    x3 = actuator_force(a1, p1, a2, p2)
-    f1 = -(k1 * a1 + k2 * a2) * ja  # Eq. 16
-    ps = prm[act.G_PS]
-    pr = prm[act.G_PR]
-    kq = prm[b + act.I_KQ]
-    # Eq. 16 with ξ_i ≥ k_q sqrt(floor) (Remark 2); branch U ≥ 0: supply → chamber 1
-    f2p = k1 * xi_1(True, p1, ps, pr, kq, floor) + k2 * xi_2(True, p2, ps, pr, kq, floor)
-    f2n = k1 * xi_1(False, p1, ps, pr, kq, floor) + k2 * xi_2(False, p2, ps, pr, kq, floor)
-    return x3, f1, f2p, f2n, ja
-
-
-@njit(cache=True)
-def actuator_terms(q, p, prm, floor, u_sign, out):
-    """out (4, 3) ← rows x3, F1, F2 (branch of u_sign), J_a: the terms of Eq. 15–16."""
-    for i in range(3):
-        x3, f1, f2p, f2n, ja = _terms(i, q[i], p[2 * i], p[2 * i + 1], prm, floor)
-        out[0, i] = x3
-        out[1, i] = f1
-        out[2, i] = f2p if u_sign[i] >= 0.0 else f2n
-        out[3, i] = ja
 
 
 @njit(cache=True)
@@ -157,7 +124,7 @@ def bsmc_step(q, qd, p, q_d, qd_d, qdd_d, M, C, G, K1, eta, d_ff, gains, scal, p
         for j in range(3):
             m = M[i, j] if i <= j else M[j, i]
             acc += m * x2sd[j] + C[i, j] * x2s[j]
-        x3, f1, f2p, f2n, ja = _terms(i, q[i], p[2 * i], p[2 * i + 1], prm, floor)
+        x3, f1, f2p, f2n, ja = act.control_terms(q[i], p[2 * i], p[2 * i + 1], prm, i * act.NA, floor)  # Eq. 15–16
         x3d = acc / ja
         # ẋ3d: backward difference of x3d, first-order low-pass (zero on the first sample)
         if first:

@@ -17,8 +17,41 @@ import math
 import numpy as np
 from numba import njit
 
+from hydroarm._layout import layout
 from hydroarm.actuators.kernel import NA, actuator_positions, actuator_torques, force, pressure_rates, spool_rates
 from hydroarm.sim._rigid import N_WS, forward_dynamics_ws, rnea
+
+#: Entries of ``fric``, the plant's joint terms beside the actuators (built by :func:`pack_fric`).
+FRIC = layout(
+    ("B", 3),  # [N·m·s/rad] viscous joint friction per joint
+    ("QMIN", 3),  # [rad] lower end stop per joint
+    ("QMAX", 3),  # [rad] upper end stop per joint
+    ("KSTOP", 1),  # [N·m/rad] stop stiffness (0: no stops)
+    ("CSTOP", 1),  # [N·m·s/rad] stop damping
+    ("DSTOP", 1),  # [rad] onset depth over which the stop blends in
+)
+# module-level ints, frozen by numba as compile-time constants (tests/test_layouts.py checks them)
+F_B = FRIC["B"]
+F_QMIN = FRIC["QMIN"]
+F_QMAX = FRIC["QMAX"]
+F_KSTOP = FRIC["KSTOP"]
+F_CSTOP = FRIC["CSTOP"]
+F_DSTOP = FRIC["DSTOP"]
+N_FRIC = FRIC.size
+
+
+def pack_fric(joint_friction, lower, upper, stiffness: float, damping: float, onset: float) -> np.ndarray:
+    """The ``fric`` array of the kernels (:data:`FRIC`): viscous joint friction (3,)
+    [N·m·s/rad], the end stops ``lower``, ``upper`` (3,) [rad], their stiffness [N·m/rad],
+    damping [N·m·s/rad] and onset depth [rad] (:func:`_stop_torque`; stiffness 0: no stops)."""
+    fric = np.zeros(N_FRIC)
+    fric[FRIC.slice("B")] = joint_friction
+    fric[FRIC.slice("QMIN")] = lower
+    fric[FRIC.slice("QMAX")] = upper
+    fric[F_KSTOP] = stiffness
+    fric[F_CSTOP] = damping
+    fric[F_DSTOP] = onset
+    return fric
 
 
 @njit(cache=True, inline="always")
@@ -36,22 +69,22 @@ def _stop_torque(depth, v, k, c, d0):
 @njit(cache=True)
 def evaluate(xs, u, prm, fric, spool, qs, vs, tau, dh):
     """qs, vs ← xs's q, q̇; tau ← actuator torque minus viscous joint friction and end-stop torque;
-    dh ← dp (and dxs). ``fric`` = [b (3), q_min (3), q_max (3), k_stop, c_stop, d_stop]: joint
-    friction [N·m·s/rad], the stops [rad], stop stiffness [N·m/rad], damping [N·m·s/rad] and
-    onset depth [rad] (:func:`_stop_torque`; k_stop = 0: no stops)."""
+    dh ← dp (and dxs). ``fric`` (layout :data:`FRIC`, :func:`pack_fric`): joint friction
+    [N·m·s/rad], the stops [rad], stop stiffness [N·m/rad], damping [N·m·s/rad] and onset depth
+    [rad] (:func:`_stop_torque`; stiffness 0: no stops)."""
     for i in range(3):
         qs[i] = xs[i]
         vs[i] = xs[3 + i]
     p = xs[6:12]
     actuator_torques(qs, vs, p, prm, tau)
-    k_stop = fric[9]
-    c_stop = fric[10]
-    d_stop = fric[11]
+    k_stop = fric[F_KSTOP]
+    c_stop = fric[F_CSTOP]
+    d_stop = fric[F_DSTOP]
     for i in range(3):
-        tau[i] -= fric[i] * vs[i]
+        tau[i] -= fric[F_B + i] * vs[i]
         if k_stop > 0.0:
-            lo = fric[3 + i] - qs[i]
-            hi = qs[i] - fric[6 + i]
+            lo = fric[F_QMIN + i] - qs[i]
+            hi = qs[i] - fric[F_QMAX + i]
             if lo > 0.0:  # mechanical end stop, pushing towards +q
                 tau[i] += _stop_torque(lo, -vs[i], k_stop, c_stop, d_stop)
             elif hi > 0.0:

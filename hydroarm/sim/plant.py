@@ -61,8 +61,7 @@ class Plant:
         self.actuators = actuators
         self.prm = np.ascontiguousarray(actuators.packed_params, dtype=np.float64)
         k, c = (STOP_STIFFNESS, STOP_DAMPING) if stops else (0.0, 0.0)
-        self.fric = np.concatenate([np.asarray(joint_friction, float), arm.lower_limits, arm.upper_limits,
-                                    [k, c, STOP_ONSET]])
+        self.fric = _rk4.pack_fric(joint_friction, arm.lower_limits, arm.upper_limits, k, c, STOP_ONSET)
         self.spool = actuators.n_spool_states > 0
         self.n = 12 + actuators.n_spool_states
         self._a1 = np.array([a.area_1 for a in actuators.actuators])
