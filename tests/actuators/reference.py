@@ -106,3 +106,28 @@ def plant_torques(plant, x):
         weight = np.where(s < 1.0, s * s * (3.0 - 2.0 * s), 1.0)  # w(s)
         tau += sign * np.where(depth > 0.0, spring + c * weight * inward, 0.0)
     return tau
+
+
+def control_terms(acts, q, p, u_sign):
+    """(x3, F1, F2, J_a) (3,) each of the controller's model (Eq. 15–16), derived here from
+    ẋ3 = A1 Ṗ1 − A2 Ṗ2 with Ṗ_i = β q_i / V_i, q1 = Q1 − A1 J_a q̇, q2 = −Q2 + A2 J_a q̇ and
+    Q_i = ξ_i U: F1 = −β (A1²/V1 + A2²/V2) J_a, F2 = β (A1 ξ1 / V1 + A2 ξ2 / V2), with the
+    printed ξ_i = k_q sqrt(ΔP_i) of the branch u_sign ≥ 0 (supply → chamber 1) floored at
+    k_q sqrt(acts.xi_floor_pressure) (Remark 2)."""
+    q, p, u_sign = (np.asarray(a, dtype=float) for a in (q, p, u_sign))
+    y, ja = positions(acts, q)
+    ps, pr = acts.supply.supply_pressure, acts.supply.return_pressure
+    beta, floor = acts.fluid.bulk_modulus, acts.xi_floor_pressure
+    x3, f1, f2 = np.empty(3), np.empty(3), np.empty(3)
+    for i, (act, valve) in enumerate(zip(acts.actuators, acts.valves, strict=True)):
+        p1, p2 = p[2 * i], p[2 * i + 1]
+        v1 = act.dead_volume_1 + act.area_1 * max(y[i] - act.position_min, 0.0)
+        v2 = act.dead_volume_2 + act.area_2 * max(act.position_max - y[i], 0.0)
+        d1 = np.where(u_sign[i] >= 0.0, ps - p1, p1 - pr)
+        d2 = np.where(u_sign[i] >= 0.0, p2 - pr, ps - p2)
+        xi1 = valve.flow_gain * np.sqrt(np.maximum(d1, floor))
+        xi2 = valve.flow_gain * np.sqrt(np.maximum(d2, floor))
+        x3[i] = act.area_1 * p1 - act.area_2 * p2
+        f1[i] = -beta * (act.area_1**2 / v1 + act.area_2**2 / v2) * ja[i]
+        f2[i] = beta * (act.area_1 * xi1 / v1 + act.area_2 * xi2 / v2)
+    return x3, f1, f2, ja
