@@ -6,11 +6,12 @@ scalar laws of the component modules — :mod:`~hydroarm.actuators.base_actuator
 Eq. 9–10 volumes and brackets, the controller's terms of Eq. 15–16),
 :mod:`~hydroarm.actuators.chamber` (Eq. 9–10), :mod:`~hydroarm.actuators.servo_valve` (Eq. 11–13),
 :mod:`~hydroarm.actuators.orifice`, :mod:`~hydroarm.actuators.fluid`,
-:mod:`~hydroarm.actuators.relief_valve`, :mod:`~hydroarm.actuators.friction` and :mod:`~hydroarm.actuators.linkage` (Eq. 3–4) — and
-writes none of them again. Every parameter is read from one flat float64 array built by
-:func:`pack` (or ``ArmActuators.packed_params``). All arrays are float64, C-contiguous; the
-functions allocate nothing and write into ``out`` arrays the caller preallocates, so they can be
-called from another ``@njit`` function (the simulator's RK4 step) or from Python.
+:mod:`~hydroarm.actuators.relief_valve`, :mod:`~hydroarm.actuators.friction` and
+:mod:`~hydroarm.actuators.linkage` (Eq. 3–4) — and writes none of them again. Every parameter
+is read from one flat float64 array built by :func:`pack` (or ``ArmActuators.packed_params``).
+All arrays are float64, C-contiguous; the functions allocate nothing and write into ``out``
+arrays the caller preallocates, so they can be called from another ``@njit`` function (the
+simulator's RK4 step) or from Python.
 
 Signatures (q, qd: joint angle [rad] / velocity [rad/s], shape (3,); p: chamber pressures [Pa]
 ``[P1_1, P2_1, P1_2, P2_2, P1_3, P2_3]``, shape (6,); prm: ``packed_params``, shape (N_PARAMS,)):

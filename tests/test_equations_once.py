@@ -138,7 +138,8 @@ def test_the_patterns_find_a_copy_written_by_hand():
                               "kappa = self.fluid.bulk_modulus * act.displacement / vol"],
             "velocity coefficient": ["F1[i] = -(k1[i] * act.area_1 + k2[i] * act.area_2) * ja[i]",
                                      "return (k1 * a1 + k2 * a2) * ja * ja"],
-            "command coefficient": ["f2p = k1 * xi_1(True, p1, ps, pr, kq, floor) + k2 * xi_2(True, p2, ps, pr, kq, floor)"]}
+            "command coefficient": ["f2p = k1 * xi_1(True, p1, ps, pr, kq, floor) + k2 * xi_2(True, p2, ps, pr, kq, "
+                                    "floor)"]}
     # a hand-written ξ on the supply edge is both laws (the floored root of that edge's drop)
     both = {"chamber 1 edge": {"valve factor"}, "chamber 2 edge": {"valve factor"}}
     for law, line in copies.items():

@@ -4,7 +4,8 @@ compiles in is its layout's, and no two blocks share an entry.
 Catches: an offset kept by hand that collides with another block (say a new diagnostic row
 ``W_DIAG = 20`` on top of the observer, or ``I_NEW = 5`` on the dead volume V01), a constant
 renumbered without its layout, a size constant (``N_WORK``, ``NA``) that no longer covers the
-blocks, and a layout change the numba cache would not notice (the layout module is in its key).
+blocks, a plant that packs its ``fric`` array other than the RK4 kernel reads it, and a layout
+change the numba cache would not notice (the layout module is in its key).
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ def _layouts():
     from hydroarm.actuators import kernel
     from hydroarm.control import _bsmc_kernel, _fused_kernel
 
-    from hydroarm.sim import _rigid
+    from hydroarm.sim import _rigid, _rk4
 
     return [
         (kernel, kernel.ACTUATOR, "I_", "NA"),
@@ -36,10 +37,11 @@ def _layouts():
         (_rigid, _rigid.JOINT, "B_", "NB"),
         (_rigid, _rigid.TAIL, "G_", "N_BODY"),
         (_rigid, _rigid.WORKSPACE, "WS_", "N_WS"),
+        (_rk4, _rk4.FRIC, "F_", "N_FRIC"),
     ]
 
 
-@pytest.mark.parametrize("index", range(12))
+@pytest.mark.parametrize("index", range(13))
 def test_every_constant_is_its_layouts_offset_and_no_blocks_overlap(index):
     module, lay, prefix, size = _layouts()[index]
     assert check_constants(module, lay, prefix, size) == []
@@ -55,6 +57,28 @@ def test_the_layouts_cover_the_arrays_the_kernels_are_given():
     assert [f.WORK.widths[n] for n in ("STATE", "OUT", "REC", "OBS")] == [k.N_STATE, k.N_OUT, len(RECORD_ROWS), f.N_OBS]
     rows = [f.R_U, f.R_S1, f.R_S2, f.R_X3D, f.R_K1, f.R_KM, f.R_DHAT, f.R_SAT]
     assert len(set(rows)) == len(rows) and all(0 <= r < f.N_REC for r in rows)
+
+
+def test_the_plant_packs_fric_by_its_layout():
+    """The plant's ``fric`` (the packing side, ``_rk4.pack_fric``) holds each block where the RK4
+    kernel reads it: the joint friction, the URDF's limits as stops and the stop constants, each
+    distinct per joint so a shifted or swapped block shows."""
+    from hydroarm.actuators import ArmActuators
+
+    from hydroarm.arm import load_arm
+    from hydroarm.sim import _rk4
+    from hydroarm.sim.plant import STOP_DAMPING, STOP_ONSET, STOP_STIFFNESS, Plant
+
+    arm = load_arm()
+    b = (1.5, 2.5, 0.75)
+    plant = Plant(arm, ArmActuators.paper(), joint_friction=b)
+    f, lay = plant.fric, _rk4.FRIC
+    assert f.shape == (_rk4.N_FRIC,) == (lay.size,)
+    assert f[lay.slice("B")].tolist() == list(b)
+    assert f[lay.slice("QMIN")].tolist() == arm.lower_limits.tolist()
+    assert f[lay.slice("QMAX")].tolist() == arm.upper_limits.tolist()
+    assert (f[_rk4.F_KSTOP], f[_rk4.F_CSTOP], f[_rk4.F_DSTOP]) == (STOP_STIFFNESS, STOP_DAMPING, STOP_ONSET)
+    assert Plant(arm, ArmActuators.paper(), stops=False).fric[_rk4.F_KSTOP] == 0.0
 
 
 def _copy(module) -> types.ModuleType:
@@ -80,6 +104,13 @@ def test_a_block_added_by_hand_on_top_of_another_is_found():
     short = _copy(_fused_kernel)
     short.N_WORK = 20  # a size that no longer holds the observer
     assert check_constants(short, _fused_kernel.WORK, "W_", "N_WORK") != []
+
+    from hydroarm.sim import _rk4
+
+    fric = _copy(_rk4)
+    fric.F_STOP_GAP = 9  # a new stop constant guessed at the stiffness's entry
+    problems = check_constants(fric, _rk4.FRIC, "F_", "N_FRIC")
+    assert any("overlap" in p for p in problems) and any("F_STOP_GAP" in p for p in problems), problems
 
 
 def test_layout_offsets_sizes_and_errors():
