@@ -95,12 +95,15 @@ def plant_torques(plant, x):
     friction and the end stops' torque: past a stop by δ, k δ0 P(δ/δ0) + c w(δ/δ0) q̇_in with
     P(s) = s²/2 (s < 1) or s − 1/2, w(s) = s² (3 − 2 s) (s < 1) or 1 (written here from the law
     as documented on Plant, independently of the kernel's ``_stop_torque``)."""
+    from hydroarm.sim._rk4 import FRIC
+
+    f = {name: plant.fric[FRIC.slice(name)] for name in FRIC}  # the plant's terms, by their names
     q, v = np.asarray(x[0:3], float), np.asarray(x[3:6], float)
-    tau = joint_torques(plant.actuators, q, v, x[6:12]) - plant.fric[0:3] * v
-    k, c, d0 = plant.fric[9], plant.fric[10], plant.fric[11]
+    tau = joint_torques(plant.actuators, q, v, x[6:12]) - f["B"] * v
+    k, c, d0 = f["KSTOP"][0], f["CSTOP"][0], f["DSTOP"][0]
     if k == 0.0:
         return tau
-    for depth, inward, sign in ((plant.fric[3:6] - q, -v, 1.0), (q - plant.fric[6:9], v, -1.0)):
+    for depth, inward, sign in ((f["QMIN"] - q, -v, 1.0), (q - f["QMAX"], v, -1.0)):
         s = np.maximum(depth, 0.0) / d0
         spring = np.where(s < 1.0, k * d0 * s * s / 2.0, k * (depth - d0 / 2.0))  # k d0 P(s)
         weight = np.where(s < 1.0, s * s * (3.0 - 2.0 * s), 1.0)  # w(s)
