@@ -289,8 +289,8 @@ class ArmActuators(v.Replaceable):
         x3 = A1 P1 − A2 P2; F1 = −(κ1 A1 + κ2 A2) J_a; F2 = κ1 ξ1 + κ2 ξ2 (k_q included,
         ξ_i ≥ k_q sqrt(xi_floor_pressure), Remark 2); Ja = dy/dq. ``u_sign`` (3,) selects the
         square-root branch (≥ 0: supply → chamber 1). ``qd`` is accepted for a uniform
-        signature; the terms do not depend on it. The compiled kernel the controllers run
-        (:func:`hydroarm.actuators.kernel.actuator_terms`).
+        signature; the terms do not depend on it. Computed by the compiled code the
+        controllers run (:func:`hydroarm.actuators.kernel.actuator_terms`).
         """
         q, p, u_sign = _vec("q", q), _vec("p", p, 6), _vec("u_sign", u_sign)
         _vec("qd", qd)
@@ -342,8 +342,8 @@ class ArmActuators(v.Replaceable):
 
     def hydraulic_stiffness(self, q) -> np.ndarray:
         """Joint-space oil-column stiffness (3,) [N·m/rad]: β (A1²/V1 + A2²/V2) J_a²."""
-        terms = self.control_terms(q, np.zeros(3), np.zeros(6), np.ones(3))
-        return -terms.F1 * terms.Ja  # −F1 J_a (Eq. 16)
+        terms = self.control_terms(q, np.zeros(3), np.zeros(6), np.ones(3))  # F1 depends on q only
+        return -terms.F1 * terms.Ja  # (κ1 A1 + κ2 A2) J_a² = −F1 J_a (Eq. 16)
 
     def hydraulic_natural_frequencies(self, q, inertia_diag) -> np.ndarray:
         """ω_h (3,) [rad/s] = sqrt(β (A1²/V1 + A2²/V2) J_a² / J) for joint inertias J (3,)
