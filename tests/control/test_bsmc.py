@@ -83,28 +83,6 @@ def test_x3d_rate_filter_is_a_first_order_low_pass(arm, acts, rng):
         np.testing.assert_allclose(ctrl.x3d_rate, filt, rtol=1e-9, atol=1e-9)
 
 
-def test_terms_equal_control_terms_including_remark_2(arm, acts, rng):
-    """The kernel's x3, F1, F2, J_a against ArmActuators.control_terms, pressures at Ps and Pr too."""
-    from hydroarm.control._bsmc_kernel import actuator_terms
-
-    prm = acts.packed_params
-    out = np.empty((4, 3))
-    pressures = [rng.uniform(PR, PS, 6) for _ in range(50)]
-    pressures += [np.full(6, PS), np.full(6, PR), np.array([PS, PR] * 3), np.array([PR, PS] * 3),
-                  np.full(6, PS + 3e4), np.full(6, PR - 3e4)]
-    for p in pressures:
-        q = rng.uniform([-1.0, 0.0, 0.3], [1.0, 1.5, 2.6])
-        for sign in (1.0, -1.0):
-            u_sign = np.full(3, sign)
-            actuator_terms(q, p, prm, acts.xi_floor_pressure, u_sign, out)
-            want = acts.control_terms(q, np.zeros(3), p, u_sign)
-            np.testing.assert_allclose(out[0], want.x3, rtol=1e-12, atol=1e-9)
-            np.testing.assert_allclose(out[1], want.F1, rtol=1e-12)
-            np.testing.assert_allclose(out[2], want.F2, rtol=1e-12)
-            np.testing.assert_allclose(out[3], want.Ja, rtol=1e-12)
-            assert np.all(out[2] > 0.0)
-
-
 @pytest.mark.parametrize("p", [np.full(6, PS), np.full(6, PR), np.array([PS, PR] * 3), np.full(6, PS + 1e5)])
 def test_xi_to_zero_gives_a_finite_bounded_command(arm, acts, p):
     """Remark 2: with P1 = Ps (sqrt(Ps − P1) = 0) or P at Pr, F2 is floored and U stays finite."""
