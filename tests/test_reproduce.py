@@ -121,3 +121,18 @@ def test_bad_input_is_one_line_and_exit_2(argv, capsys, tmp_path):
     assert tool.main([*argv, "--out", str(tmp_path), "--jobs", "1"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith("reproduce: ")
+
+
+def test_reuse_rewrites_the_doc_from_the_same_runs_only(doc, capsys, tmp_path):
+    out, text = doc
+    capsys.readouterr()
+    args = ["--cases", CASE, "--presets", "scenario,tuned", "--duration", "0.3", "--out", str(out),
+            "--no-figures", "--jobs", "1", "--reuse"]
+    assert tool.main([*args, "--window", f"{WINDOW_T0}:"]) == 0
+    printed = capsys.readouterr().out
+    assert "6 of 6 runs reused" in printed and " done" not in printed
+    assert _comparison((out / "reproduction.md").read_text()) == _comparison(text)
+    # another window is another scenario: every run is simulated again
+    assert tool.main([*args, "--window", "0.2:"]) == 0
+    printed = capsys.readouterr().out
+    assert "reused" not in printed and printed.count(" done") == 6

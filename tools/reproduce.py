@@ -61,12 +61,33 @@ class UsageError(Exception):
     """Bad command-line input: one line on stderr, exit code 2."""
 
 
+def _scenario(case: str, controller: str, preset: str, overrides: dict):
+    from hydroarm.sim import load_scenario
+
+    return load_scenario(case, overrides={**overrides, "controller.name": controller, "controller.preset": preset})
+
+
+def _reusable(case: str, controller: str, preset: str, out: Path, overrides: dict) -> bool:
+    """Whether ``out`` holds this run: the same resolved scenario, saved after the preset file."""
+    from hydroarm.errors import HydroarmError
+    from hydroarm.sim.machine import resolved_scenario
+
+    saved = out / "scenario.toml"
+    if not (saved.is_file() and (out / "result.npz").is_file()):
+        return False
+    if preset.endswith(".toml") and Path(preset).stat().st_mtime > (out / "result.npz").stat().st_mtime:
+        return False
+    try:
+        return saved.read_text() == resolved_scenario(_scenario(case, controller, preset, overrides)).to_toml()
+    except HydroarmError:
+        return False
+
+
 def _run(case: str, controller: str, preset: str, out: str, overrides: dict):
     from hydroarm.errors import SimulationDiverged
-    from hydroarm.sim import load_scenario, simulate
+    from hydroarm.sim import simulate
 
-    ov = {**overrides, "controller.name": controller, "controller.preset": preset}
-    sc = load_scenario(case, overrides=ov)
+    sc = _scenario(case, controller, preset, overrides)
     try:
         res = simulate(sc, progress=False)
     except SimulationDiverged as exc:
@@ -199,7 +220,8 @@ def summary(all_runs: dict[str, list]) -> list[str]:
             for name in label.split(" = "):
                 if name not in labels:
                     labels.append(name)
-    lines = ["Claim check, window RMSE basis (whole-run RMSE in brackets): does the paper's order hold?", "",
+    lines = ["Does the paper's order hold? Per preset set: on the window RMSE (the basis) / the whole-run "
+             "RMSE / the peak error after the payload changes (— : no payload change in the case).", "",
              "| case | " + " | ".join(labels) + " |", "|---|" + "---|" * len(labels)]
     holds = {name: [0, 0] for name in labels}
     for case, case_runs in all_runs.items():
@@ -212,9 +234,8 @@ def summary(all_runs: dict[str, list]) -> list[str]:
                 continue
             holds[name][0] += by["window"]["holds"]
             holds[name][1] += 1
-            yes = "yes" if by["window"]["holds"] else "**no**"
-            run = f" ({'yes' if by['run']['holds'] else 'no'})" if "run" in by else ""
-            cells.append(yes + run)
+            cells.append(" / ".join(("yes" if by[k]["holds"] else "**no**") if k in by else "—"
+                                    for k in ("window", "run", "peak")))
         lines.append(f"| {case} | " + " | ".join(cells) + " |")
     spread = []  # (case, whole-run, window) spread between the paper's controllers in the first set [%]
     for case, case_runs in all_runs.items():
@@ -231,32 +252,37 @@ def summary(all_runs: dict[str, list]) -> list[str]:
     if spread:
         lines += ["", f"Spread between the paper's controllers (`{labels[0]}`, worst over best − 1) per case: "
                   + "; ".join(f"{case} {r:.1f} % whole-run, {w:.0f} % window" for case, r, w in spread) + "."]
-    # each later set against the first, per controller, over the cases both ran
-    base = labels[0]
-    for name in labels[1:]:
-        parts = []
-        for c in PAPER_ORDER:
-            w, ch, sat = [], [], []
-            for case_runs in all_runs.values():
-                a = next((mets.get(c) for label, _, mets in case_runs if base in label.split(" = ")), None)
-                b = next((mets.get(c) for label, _, mets in case_runs if name in label.split(" = ")), None)
-                if a is None or b is None or a is b:
-                    continue
-                wa, wb = window_deg(a), window_deg(b)
-                if math.isfinite(wa) and math.isfinite(wb) and wa > 0:
-                    w.append(wb / wa)
-                ca, cb = np.mean(a["chattering_V_per_s"]), np.mean(b["chattering_V_per_s"])
-                if ca > 0:
-                    ch.append(cb / ca)
-                sat.append(100 * (np.mean(b["saturation_fraction"]) - np.mean(a["saturation_fraction"])))
-            if not w:
-                continue
-            lower = sum(r < 1 for r in w)
-            parts.append(f"{c}: window RMSE {_span(w, '×{:.2f}')} (lower in {lower} of {len(w)} cases), "
-                         f"chattering {_span(ch, '×{:.2f}')}, saturated time {_span(sat, '{:+.1f}')} points")
-        if parts:
-            lines += ["", f"`{name}` against `{base}`, where they differ: " + "; ".join(parts) + "."]
+    # each set against each earlier one, per controller, over the cases where their runs differ
+    for i, name in enumerate(labels):
+        for base in labels[:i]:
+            lines += _against(all_runs, name, base)
     return lines
+
+
+def _against(all_runs, name: str, base: str) -> list[str]:
+    """One sentence: preset set ``name`` against ``base`` per controller, over the cases where
+    their runs differ (window RMSE and chattering as ratios, saturated time as a difference)."""
+    parts = []
+    for c in PAPER_ORDER:
+        w, ch, sat = [], [], []
+        for case_runs in all_runs.values():
+            a = next((mets.get(c) for label, _, mets in case_runs if base in label.split(" = ")), None)
+            b = next((mets.get(c) for label, _, mets in case_runs if name in label.split(" = ")), None)
+            if a is None or b is None or a is b:
+                continue
+            wa, wb = window_deg(a), window_deg(b)
+            if math.isfinite(wa) and math.isfinite(wb) and wa > 0:
+                w.append(wb / wa)
+            ca, cb = np.mean(a["chattering_V_per_s"]), np.mean(b["chattering_V_per_s"])
+            if ca > 0:
+                ch.append(cb / ca)
+            sat.append(100 * (np.mean(b["saturation_fraction"]) - np.mean(a["saturation_fraction"])))
+        if not w:
+            continue
+        lower = sum(r < 1 for r in w)
+        parts.append(f"{c}: window RMSE {_span(w, '×{:.2f}')} (lower in {lower} of {len(w)} cases), "
+                     f"chattering {_span(ch, '×{:.2f}')}, saturated time {_span(sat, '{:+.1f}')} points")
+    return ["", f"`{name}` against `{base}`, where they differ: " + "; ".join(parts) + "."] if parts else []
 
 
 def presets_figure(all_runs: dict[str, list], path: Path) -> None:
@@ -299,6 +325,10 @@ def _parser():
     ap.add_argument("--window", metavar="T0:T1", help="metrics.window of every run [s], e.g. --window 0.5:")
     ap.add_argument("--out", metavar="DIR", default=None,
                     help=f"runs folder (default: {DEFAULT_OUT.relative_to(ROOT)})")
+    ap.add_argument("--reuse", action="store_true",
+                    help="do not run again a run whose folder holds the scenario this one would simulate and "
+                         "is newer than the preset file it names (to rewrite the text; changes to the code are "
+                         "not seen)")
     ap.add_argument("--no-figures", action="store_true", help="write no figures")
     ap.add_argument("--jobs", type=int, default=2, help="worker processes (1: in this process)")
     return ap
@@ -358,13 +388,17 @@ def _main(argv) -> int:
     if missing:
         raise UsageError(f"tuned preset file {missing[0]} is missing (docs/tuning.md says how to make it)")
     t0 = time.perf_counter()
-    todo = [(case, c, p, str(d), overrides) for d, (case, c, p) in jobs.items()]
+    todo = [(case, c, p, str(d), overrides) for d, (case, c, p) in jobs.items()
+            if not (args.reuse and _reusable(case, c, p, d, overrides))]
+    reused = len(jobs) - len(todo)
+    if reused:
+        print(f"  {reused} of {len(jobs)} runs reused from {runs}", flush=True)
     with ExitStack() as stack:
         if args.jobs == 1:
             done = (_run(*job) for job in todo)
         else:
             pool = stack.enter_context(ProcessPoolExecutor(max_workers=args.jobs))
-            done = pool.map(_run, *zip(*todo, strict=True))
+            done = pool.map(_run, *zip(*todo, strict=True)) if todo else ()
         for case, ctrl, preset in done:
             print(f"  {case} [{ctrl}, {preset_label(preset)}] done", flush=True)
     wall = time.perf_counter() - t0
@@ -376,7 +410,9 @@ def _main(argv) -> int:
     length = f"{args.duration:g} s runs" if args.duration else "full-length runs"
     lines = ["# Reproduction of the paper's six cases", "",
              f"Generated by `make reproduce` (tools/reproduce.py) from commit `{commit or 'unknown'}`: "
-             f"{len(jobs)} {length} in {wall:.0f} s on {args.jobs} worker(s). Every number and figure below "
+             f"{len(jobs)} {length}"
+             + (f" ({reused} reused from an earlier invocation with the same scenarios, `--reuse`)" if reused else "")
+             + f", {wall:.0f} s on {args.jobs} worker(s). Every number and figure below "
              "comes from the current code. Preset sets (`python tools/reproduce.py --help`): "
              + ", ".join(f"`{n}`" for n in names) + ". `scenario`: each scenario's own gain preset "
              "(docs/parameters.md): `hydroarm` in the simulation cases, `paper-exp` (the paper's Sec. 5 "
