@@ -11,7 +11,10 @@ frame that can be changed in place during a simulation.
 
 from __future__ import annotations
 
+import json
+import os
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -60,12 +63,106 @@ def example_robot_package_dirs() -> list[str]:
     return [str(robots), str(robots.parent), str(robots.parent.parent)]
 
 
+@dataclass(frozen=True)
+class _Joint:
+    name: str
+    type: str
+    parent: str
+    child: str
+    lower: float | None
+    upper: float | None
+
+
+@dataclass(frozen=True)
+class _Structure:
+    """What :func:`load_arm` reads of a URDF besides Pinocchio's model: the joints and each link's
+    mass (0.0 where the URDF gives none), from a file yourdfpy parsed and validated."""
+
+    joints: tuple[_Joint, ...]
+    masses: dict[str, float]
+
+    def to_json(self) -> str:
+        return json.dumps({"joints": [list(j.__dict__.values()) for j in self.joints], "masses": self.masses})
+
+    @classmethod
+    def from_json(cls, text: str) -> _Structure:
+        d = json.loads(text)
+        return cls(tuple(_Joint(*j) for j in d["joints"]), {str(k): float(v) for k, v in d["masses"].items()})
+
+
+#: URDF structures already read by this process, by (path, size, mtime)
+_STRUCTURES: dict[tuple, _Structure] = {}
+
+
+def _urdf_cache_file(data: bytes) -> Path | None:
+    """Where the structure of a validated URDF with these bytes is kept: importing yourdfpy (and
+    trimesh and scipy.spatial under it) costs about a second per process, so a file validated
+    once is not parsed again by later processes. The key is the file's content and yourdfpy's
+    version; None when there is no user cache folder."""
+    import hashlib
+    from importlib.metadata import PackageNotFoundError, version
+
+    from hydroarm._jit_cache import _user_cache
+
+    try:
+        tag = version("yourdfpy")
+    except PackageNotFoundError:
+        tag = "?"
+    key = hashlib.sha256(tag.encode() + b"\0" + data).hexdigest()[:32]
+    try:
+        return _user_cache() / "hydroarm" / "urdf" / f"{key}.json"
+    except (OSError, RuntimeError):
+        return None
+
+
+def _read_structure(path: Path) -> _Structure:
+    """The joints and link masses of ``path``, validated with yourdfpy (a one-line UrdfError on
+    any failure); a file whose bytes were validated before is read from the cache."""
+    if not path.is_file():
+        raise UrdfError(f"{path}: no such URDF file")
+    st = path.stat()
+    memo = (str(path), st.st_size, st.st_mtime_ns)
+    if memo in _STRUCTURES:
+        return _STRUCTURES[memo]
+    data = path.read_bytes()
+    cached = _urdf_cache_file(data)
+    structure = None
+    if cached is not None and cached.is_file():
+        try:
+            structure = _Structure.from_json(cached.read_text())
+        except (OSError, ValueError, KeyError, TypeError):
+            structure = None  # a damaged entry: parse again and rewrite it
+    if structure is None:
+        structure = _structure_of(_parse_urdf(path))
+        if cached is not None:
+            try:
+                cached.parent.mkdir(parents=True, exist_ok=True)
+                tmp = cached.with_suffix(f".{os.getpid()}.tmp")
+                tmp.write_text(structure.to_json())
+                os.replace(tmp, cached)
+            except OSError:
+                pass  # a read-only cache: parse each time
+    _STRUCTURES[memo] = structure
+    return structure
+
+
+def _structure_of(robot) -> _Structure:
+    joints = []
+    for j in robot.robot.joints:
+        lim = j.limit
+        lower = None if lim is None or lim.lower is None else float(lim.lower)
+        upper = None if lim is None or lim.upper is None else float(lim.upper)
+        joints.append(_Joint(j.name, j.type, j.parent, j.child, lower, upper))
+    masses = {}
+    for lk in robot.robot.links:
+        m = lk.inertial.mass if lk.inertial is not None and lk.inertial.mass is not None else 0.0
+        masses[lk.name] = float(m)
+    return _Structure(tuple(joints), masses)
+
+
 def _parse_urdf(path: Path):
     """Parse and validate with yourdfpy; a one-line UrdfError on any failure."""
     import yourdfpy
-
-    if not path.is_file():
-        raise UrdfError(f"{path}: no such URDF file")
     from lxml import etree
 
     try:  # strict XML first: yourdfpy's parser silently recovers from broken XML
@@ -84,9 +181,9 @@ def _parse_urdf(path: Path):
     return robot
 
 
-def _check_structure(path: Path, robot, lock: Mapping[str, float]) -> list[str]:
+def _check_structure(path: Path, robot: _Structure, lock: Mapping[str, float]) -> list[str]:
     """Return the names of the three free joints; raise UrdfError if the chain does not fit."""
-    joints = robot.robot.joints
+    joints = robot.joints
     by_name = {j.name: j for j in joints}
     for name in lock:
         if name not in by_name:
@@ -124,16 +221,13 @@ def _check_structure(path: Path, robot, lock: Mapping[str, float]) -> list[str]:
     children: dict[str, list[str]] = {}
     for j in joints:
         children.setdefault(j.parent, []).append(j.child)
-    links = {lk.name: lk for lk in robot.robot.links}
-    for lk in links.values():
-        m = lk.inertial.mass if lk.inertial is not None and lk.inertial.mass is not None else 0.0
+    masses = robot.masses
+    for name, m in masses.items():
         if not (np.isfinite(m) and m >= 0.0):
-            raise UrdfError(f"{path}: link {lk.name!r} has mass {m:g} [kg]; a mass must be finite and >= 0")
+            raise UrdfError(f"{path}: link {name!r} has mass {m:g} [kg]; a mass must be finite and >= 0")
 
     def subtree_mass(link: str) -> float:
-        lk = links.get(link)
-        m = lk.inertial.mass if lk is not None and lk.inertial is not None and lk.inertial.mass else 0.0
-        return m + sum(subtree_mass(c) for c in children.get(link, ()))
+        return masses.get(link, 0.0) + sum(subtree_mass(c) for c in children.get(link, ()))
 
     for j in ordered:
         if subtree_mass(j.child) <= 0.0:
@@ -330,19 +424,18 @@ def load_arm(
     end_effector, tcp that exists, else the last free joint's child link).
     """
     path = Path(urdf).expanduser().resolve() if urdf is not None else _default_urdf()
-    robot = _parse_urdf(path)
+    robot = _read_structure(path)
     lock = dict(lock or {})
     if joints is not None:
         joints = list(joints)
-        movable = [j.name for j in robot.robot.joints if j.type != "fixed"]
+        movable = [j.name for j in robot.joints if j.type != "fixed"]
         unknown = [j for j in joints if j not in movable]
         if unknown:
             raise UrdfError(f"{path}: unknown joints {unknown}; movable joints: {', '.join(movable)}")
-        for j in robot.robot.joints:
+        for j in robot.joints:
             if j.type != "fixed" and j.name not in joints and j.name not in lock:
-                lim = j.limit
-                lo = lim.lower if lim is not None and lim.lower is not None else 0.0
-                hi = lim.upper if lim is not None and lim.upper is not None else 0.0
+                lo = j.lower if j.lower is not None else 0.0
+                hi = j.upper if j.upper is not None else 0.0
                 lock[j.name] = float(np.clip(0.0, lo, hi)) if lo <= hi else 0.0
     free = _check_structure(path, robot, lock)
     try:
@@ -364,7 +457,7 @@ def load_arm(
     if ee_frame is None:
         ee_frame = next((n for n in _EE_FRAME_NAMES if model.existFrame(n)), None)
         if ee_frame is None:
-            last = [j for j in robot.robot.joints if j.name == free[-1]][0]
+            last = [j for j in robot.joints if j.name == free[-1]][0]
             ee_frame = last.child
 
     def build_visual() -> pin.GeometryModel:
