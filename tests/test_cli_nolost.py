@@ -339,7 +339,7 @@ def test_sigterm_to_compare_stops_its_workers(tmp_path):
     proc = _start(["compare", "paper-sim-sine", "--set", "duration=120", "--out", str(out), "--jobs", "2",
                    "--controllers", ",".join(names)])
     _wait_for_line(proc.stdout, "running", timeout=60)
-    time.sleep(4.0)
+    time.sleep(8.0)  # the workers past loading their kernels (3–5 s on a loaded 2-core machine)
     workers = psutil.Process(proc.pid).children(recursive=True)
     proc.send_signal(signal.SIGTERM)  # the parent only, as `kill` does
     _, err = proc.communicate(timeout=60)

@@ -68,6 +68,7 @@ def test_rig_run_past_the_threshold_exits_non_zero(tmp_path):
                                        "--rig-set", "pacing.mode=hybrid",  # leave the rig process the CPU
                                        "--rig-set", "safety.watchdog_periods=1000",
                                        "--rig-set", "safety.late_periods=1000",
+                                       "--rig-set", "safety.velocity_limit_rad_s=[10, 10, 10]",  # a stall is no stop
                                        "--scenario", EXP, "--duration", "1", "--approach", "0", "--out", str(out)),
                            capture_output=True, text=True, timeout=120)
     log = load_result(out)
