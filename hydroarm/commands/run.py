@@ -23,7 +23,7 @@ def add_parser(sub) -> None:
     p.add_argument("--mat", action="store_true", help="also write result.mat (MATLAB)")
     p.add_argument("--check-accuracy", nargs="?", const="", default=None, metavar="T0:T1",
                    help="after the run, replay its commands over [T0, T1] [s] (default: the first 0.5 s) against "
-                        "a tight reference (LSODA, rtol 1e-10) and print the largest error per state kind")
+                        "a tight reference (LSODA, rtol 1e-12) and print the largest error per state kind")
     p.set_defaults(func=run)
 
 

@@ -6,14 +6,21 @@ there) and ending exactly at ``T``. The right-hand side is the RK4 path's
 :func:`hydroarm.sim._rk4.derivative` (actuator kernel + compiled rigid body), so both integrators
 integrate the same equations.
 
-Methods (tableaux as :data:`TABLEAUX`, both first-same-as-last, the step propagated with the
-higher-order solution):
+Methods (tableaux as :data:`TABLEAUX`, the step propagated with the higher-order solution):
 
-- ``"dopri5"``: Dormand & Prince (1980) 5(4), 7 stages, 6 new evaluations per step;
-- ``"bs3"``: Bogacki & Shampine (1989) 3(2), 4 stages, 3 new evaluations per step;
+- ``"dopri5"``: Dormand & Prince (1980) 5(4), 7 stages, first-same-as-last (FSAL), 6 new
+  evaluations per step;
+- ``"bs3"``: Bogacki & Shampine (1989) 3(2), 4 stages, FSAL, 3 new evaluations per step;
 - ``"dop853"``: Dormand & Prince's 8(5,3) (Hairer, Nørsett & Wanner, *Solving ODEs I*, Sec.
-  II.10), 13 stages, 12 new evaluations per step, the error of order 7 from its 5th- and
-  3rd-order estimates combined as in Hairer's DOP853 code (coefficients as in scipy's DOP853).
+  II.10), 12 stages, the error of order 7 from its 5th- and 3rd-order estimates combined as in
+  Hairer's DOP853 code (coefficients as in scipy's DOP853);
+- ``"vern7"``: Verner's "most efficient" 7(6) pair, 10 stages, error estimate of order 6.
+
+Every tableau carries one more row, f(x_new) (the next step's first stage). Where the error
+estimate does not use it (DOP853, Verner 7(6)) it is evaluated only after an accepted step that
+does not end the hold: the command jumps at the hold's end, so f(x_new) under the old command
+would be thrown away. A hold that is one step then costs 1 + (stages − 1) evaluations: 12 for
+DOP853, 10 for Verner 7(6) (f(x) under the new command is the first stage).
 
 Error norm and step control follow Hairer, Nørsett & Wanner, *Solving ODEs I*, Sec. II.4:
 err = RMS_j (e_j / (atol_j + rtol·max(|x_j|, |x_new_j|))) (DOP853: ‖e5‖² / sqrt(‖e5‖² + 0.01
@@ -59,7 +66,8 @@ S_HMAX = 5  # largest accepted step [s]
 S_HNEXT = 6  # the step proposed for the next hold [s] (0: none yet)
 S_HOLDS = 7  # holds integrated
 S_FORCED = 8  # steps accepted at the smallest allowed step despite err > 1
-N_STATS = 9
+S_ERR_PREV = 9  # the PI controller's memory: the last accepted step's error norm (0: none yet)
+N_STATS = 10
 
 #: Time resolution of a stop crossing inside a step [s]: the stop's damper force jumps by
 #: c·q̇ ≈ 300 N·m at contact, so misplacing the contact by this much errs by ≈ 1e-9 rad/s.
@@ -121,6 +129,41 @@ _DOP853_E3 = [
     -0.18980075407240762, 0.0, 0.0, 0.0, 0.0, 4.450312892752409, 1.8915178993145003, -5.801203960010585,
     -0.4226823213237919, -0.1521609496625161, 0.20136540080403034, 0.02265179219836082, 0.0
 ]
+# Verner's "most efficient" 7(6) pair (RKV76.IIa, J. H. Verner, Numer. Algorithms 53 (2010) 383–396;
+# coefficients from his published table): 10 stages, the 7th-order weights b on stages 1–9, the
+# 6th-order weights d on stages 1–7 and 10; not first-same-as-last.
+_V76_C = [0.0, 0.005, 0.1088888888888888888888888888888888888889, 0.1633333333333333333333333333333333333333,
+          0.4555, 0.6095094489978381317087004421486024949638, 0.884, 0.925, 1.0, 1.0]
+_V76_A = [
+    [],
+    [0.005],
+    [-1.076790123456790123456790123456790123457, 1.185679012345679012345679012345679012346],
+    [0.04083333333333333333333333333333333333333, 0.0, 0.1225],
+    [0.6389139236255726780508121615993336109954, 0.0, -2.455672638223656809662640566430653894211,
+     2.272258714598084131611828404831320283215],
+    [-2.661577375018757131119259297861818119279, 0.0, 10.80451388645613769565396655365532838482,
+     -8.353914657396199411968048547819291691541, 0.8204875949566569791420417341743839209619],
+    [6.067741434696770992718360183877276714679, 0.0, -24.71127363591108579734203485290746001803,
+     20.42751793078889394045773111748346612697, -1.906157978816647150624096784352757010879,
+     1.006172249242068014790040335899474187268],
+    [12.05467007625320299509109452892778311648, 0.0, -49.75478495046898932807257615331444758322,
+     41.14288863860467663259698416710157354209, -4.461760149974004185641911603484815375051,
+     2.042334822239174959821717077708608543738, -0.09834843665406107379530801693870224403537],
+    [10.13814652288180787641845141981689030769, 0.0, -42.64113603171750214622846006736635730625,
+     35.76384003992257007135021178023160054034, -4.348022840392907653340370296908245943710,
+     2.009862268377035895441943593011827554771, 0.3487490460338272405953822853053145879140,
+     -0.2714390051048312842371587140910297407572],
+    [-45.03007203429867712435322405073769635151, 0.0, 187.3272437654588840752418206154201997384,
+     -154.0288236935018690596728621034510402582, 18.56465306347536233859492332958439136765,
+     -7.141809679295078854925420496823551192821, 1.308808578161378625114762706007696696508, 0.0, 0.0],
+]
+_V76_B = [0.04715561848627222170431765108838175679569, 0.0, 0.0, 0.2575056429843415189596436101037687580986,
+          0.2621665397741262047713863095764527711129, 0.1521609265673855740323133199165117535523,
+          0.4939969170032484246907175893227876844296, -0.2943031171403250441557244744092703429139,
+          0.08131747232495109999734599440136761892478, 0.0]
+_V76_D = [0.04460860660634117628731817597479197781432, 0.0, 0.0, 0.2671640378571372680509102260943837899738,
+          0.2201018300177293019979715776650753096323, 0.2188431703143156830983120833512893824578,
+          0.2289871705411202883378173889763552365362, 0.0, 0.0, 0.02029518466335628222767054793810430358554]
 #: (c, A, b, E, order of the error estimate): c and A include the FSAL stage; the rows of E give
 #: the error estimates h Σ e_i k_i over all s + 1 stages (two rows: DOP853's 5th and 3rd order).
 TABLEAUX = {
@@ -139,28 +182,40 @@ TABLEAUX = {
         [5 / 72, -1 / 12, -1 / 9, 1 / 8],
         2),
     "dop853": _tableau(_DOP853_C, _DOP853_A, _DOP853_B, _DOP853_E5, 7, _DOP853_E3),
+    "vern7": _tableau(_V76_C, _V76_A, _V76_B, [b - d for b, d in zip(_V76_B, _V76_D)] + [0.0], 6),
 }
 
 
 @njit(cache=True)
-def _step(x, u, h, A, E, K, xn, err, prm, fric, spool, body, qs, vs, tau, dh, qdd, ws):
-    """One embedded RK step from x (K[0] = f(x) given): xn ← x(t + h), K[s] ← f(xn),
-    err[r] ← h Σ E[r, i] k_i for each row r of E."""
+def _step(x, u, h, A, E, K, xn, err, last, prm, fric, spool, body, qs, vs, tau, dh, qdd, ws):
+    """One embedded RK step from x (K[0] = f(x) given): xn ← x(t + h), err[r] ← h Σ E[r, i] k_i
+    for each row r of E, and K[s] ← f(xn) if ``last`` (else K[s] is left as it was: the caller
+    evaluates it only if it needs it). Zero coefficients of A are skipped."""
     ns = K.shape[0]
     m = x.size
     for s in range(1, ns):
         for j in range(m):
-            acc = 0.0
-            for r in range(s):
-                acc += A[s, r] * K[r, j]
-            xn[j] = x[j] + h * acc
-        derivative(xn, u, prm, fric, spool, body, K[s], qs, vs, tau, dh, qdd, ws)
+            xn[j] = 0.0
+        for r in range(s):
+            a = A[s, r]
+            if a != 0.0:
+                for j in range(m):
+                    xn[j] += a * K[r, j]
+        for j in range(m):
+            xn[j] = x[j] + h * xn[j]
+        if s < ns - 1 or last:
+            derivative(xn, u, prm, fric, spool, body, K[s], qs, vs, tau, dh, qdd, ws)
+    ne = ns if last else ns - 1
     for q in range(E.shape[0]):
         for j in range(m):
-            acc = 0.0
-            for r in range(ns):
-                acc += E[q, r] * K[r, j]
-            err[q, j] = h * acc
+            err[q, j] = 0.0
+        for r in range(ne):
+            e = E[q, r]
+            if e != 0.0:
+                for j in range(m):
+                    err[q, j] += e * K[r, j]
+        for j in range(m):
+            err[q, j] *= h
 
 
 @njit(cache=True)
@@ -239,6 +294,12 @@ def hold(x, u, T, prm, fric, spool, body, A, E, error_order, beta, atol, rtol, h
     dh = np.empty(m - 6)
     ws = np.zeros(N_WS)
     alpha = 1.0 / (error_order + 1.0) - 0.75 * beta
+    # f(x_new) is needed within a step only if the error estimate uses it (DOPRI5, BS3); else
+    # (DOP853) it is evaluated after an accepted step only if another step of the hold follows
+    last = False
+    for q in range(E.shape[0]):
+        if E[q, ns - 1] != 0.0:
+            last = True
     derivative(x, u, prm, fric, spool, body, K[0], qs, vs, tau, dh, qdd, ws)
     stats[S_RHS] += 1.0
     stats[S_HOLDS] += 1.0
@@ -246,7 +307,10 @@ def hold(x, u, T, prm, fric, spool, body, A, E, error_order, beta, atol, rtol, h
     if h <= 0.0 or h > h_max:
         h = h_max
     t = 0.0
-    err_prev = 1e-4
+    # the PI memory runs on across holds (a stats array of the older size 9 restarts it at 1e-4)
+    err_prev = stats[S_ERR_PREV] if stats.size > S_ERR_PREV else 0.0
+    if err_prev <= 0.0:
+        err_prev = 1e-4
     rejected = False
     h_resume = 0.0  # the step planned before a stop crossing cut it short
     rows = 0
@@ -259,8 +323,8 @@ def hold(x, u, T, prm, fric, spool, body, A, E, error_order, beta, atol, rtol, h
         h_plan = h
         if t + h > T or (T - (t + h) < STRETCH * h and h_resume == 0.0):  # end on T (stretched by
             h = T - t  # at most STRETCH, unless the step was cut to meet a stop crossing)
-        _step(x, u, h, A, E, K, xn, err, prm, fric, spool, body, qs, vs, tau, dh, qdd, ws)
-        stats[S_RHS] += ns - 1
+        _step(x, u, h, A, E, K, xn, err, last, prm, fric, spool, body, qs, vs, tau, dh, qdd, ws)
+        stats[S_RHS] += ns - 1 if last else ns - 2
         e = _norm(x, xn, err, atol, rtol)
         kind = 0
         if events:
@@ -294,7 +358,12 @@ def hold(x, u, T, prm, fric, spool, body, A, E, error_order, beta, atol, rtol, h
         t += h
         for j in range(m):
             x[j] = xn[j]
-            K[0, j] = K[ns - 1, j]
+        if last:
+            for j in range(m):
+                K[0, j] = K[ns - 1, j]
+        elif T - t > 1e-12 * T:  # the next step in this hold starts from f(x)
+            derivative(x, u, prm, fric, spool, body, K[0], qs, vs, tau, dh, qdd, ws)
+            stats[S_RHS] += 1.0
         if h_resume > 0.0 and _crossing_within(x, K[0], EVENT_RESOLUTION, limits):
             # just before a stop crossing: the next step's first stage is taken just past it, so
             # that the step integrates the contact side only (the contact moves by < resolution)
@@ -324,6 +393,8 @@ def hold(x, u, T, prm, fric, spool, body, A, E, error_order, beta, atol, rtol, h
         h = h_new
         h_next = h
     stats[S_HNEXT] = h_next
+    if stats.size > S_ERR_PREV:
+        stats[S_ERR_PREV] = err_prev
     return rows
 
 
@@ -340,7 +411,7 @@ def one_step(x, u, h, prm, fric, spool, body, A, E, xn, err):
     dh = np.empty(m - 6)
     ws = np.zeros(N_WS)
     derivative(x, u, prm, fric, spool, body, K[0], qs, vs, tau, dh, qdd, ws)
-    _step(x, u, h, A, E, K, xn, err, prm, fric, spool, body, qs, vs, tau, dh, qdd, ws)
+    _step(x, u, h, A, E, K, xn, err, True, prm, fric, spool, body, qs, vs, tau, dh, qdd, ws)
 
 
 @njit(cache=True)

@@ -4,7 +4,7 @@
 replays the commands through the run's own plant integrator from t = 0 to the window's end (the
 plant is deterministic given the commands, so this reproduces the run's states, spool included,
 and is checked against the logged q), then integrates the same commands over the window
-[t0, t1] with :func:`hydroarm.sim.plant.replay_reference` (LSODA at rtol 1e-10, restarted at each
+[t0, t1] with :func:`hydroarm.sim.plant.replay_reference` (LSODA at rtol 1e-12, restarted at each
 hold, on the compiled right-hand side: the equations are the integrators', the method is not)
 from the replayed state at t0, and returns the largest difference per state kind.
 """
@@ -43,16 +43,17 @@ def state_errors(x, x_ref, n_state: int) -> dict:
     return {name: float(d[:, sl].max()) for name, sl, _ in KINDS if sl.start < n_state}
 
 
-def check_accuracy(scenario, result, t0: float = 0.0, t1: float = 0.5, rtol: float = 1e-10,
+def check_accuracy(scenario, result, t0: float = 0.0, t1: float = 0.5, rtol: float | None = None,
                    method: str = "LSODA") -> dict:
     """Max error per state kind of the run's integrator over [t0, t1] [s] against the reference.
 
     Returns ``{"window_s": [t0, t1], "errors": {kind: max abs error}, "units": {...},
     "integration": the replay's integration figures, "replay_mismatch_rad": max |q_replay −
     q_logged|}`` (0 when the replay reproduced the run)."""
-    from hydroarm.sim.plant import replay_reference
+    from hydroarm.sim.plant import REFERENCE_RTOL, replay_reference
     from hydroarm.sim.simulate import build_plant
 
+    rtol = REFERENCE_RTOL if rtol is None else rtol
     dtc = scenario.dt_control
     k0, k1 = int(round(t0 / dtc)), int(round(t1 / dtc))
     u, payload, q_log = result.series["u"], result.series["payload_kg"], result.series["q"]

@@ -22,16 +22,19 @@ __all__ = ["DEFAULT_STUDY_INTEGRATOR", "INTEGRATORS", "Plant", "integrate_refere
            "rk4_rigid"]
 
 #: Plant integrators: classic RK4 at a fixed step, or an embedded pair of :mod:`hydroarm.sim._dopri`.
-INTEGRATORS = ("rk4", "dopri5", "bs3", "dop853")
-#: The integrator a study (many runs) uses unless it says otherwise: DOP853 at the default
-#: tolerances is at least as accurate as RK4 at 1e-4 s on the paper's cases with about a third of
-#: the right-hand-side evaluations; Dormand–Prince 5(4) at the same tolerances costs as much and
-#: is less accurate than RK4 on the smooth ones (docs/integration.md).
-DEFAULT_STUDY_INTEGRATOR = "dop853"
+INTEGRATORS = ("rk4", "dopri5", "bs3", "dop853", "vern7")
+#: The integrator a study (many runs) uses unless it says otherwise: Verner 7(6) at the default
+#: tolerances is at least as accurate as RK4 at 1e-4 s on the paper's cases and the stop case,
+#: mostly in one step of 10 evaluations per 1 ms hold (RK4: 40; DOP853: 12; Dormand–Prince
+#: 5(4) needs ~3 steps, 20 evaluations, for that accuracy; docs/integration.md).
+DEFAULT_STUDY_INTEGRATOR = "vern7"
 #: Default tolerances of the error-controlled integrators (docs/integration.md): relative, and
-#: absolute per state kind [rad, rad/s, Pa, V]; the spool velocities get atol_spool · ω_v.
-DEFAULT_RTOL = 3e-8
-DEFAULT_ATOL = {"angle": 3e-10, "velocity": 3e-8, "pressure": 0.03, "spool": 3e-8}
+#: absolute per state kind [rad, rad/s, Pa, V]; the spool velocities get atol_spool · ω_v. Set
+#: for Verner 7(6) by accuracy parity with RK4 at 1e-4 s: three times looser and it is less
+#: accurate than RK4 in q on the sawtooth case's start. DOP853 needs rtol 3e-8 (atol / 3.3) for
+#: parity: at these it is less accurate than RK4 in q̇ there.
+DEFAULT_RTOL = 1e-7
+DEFAULT_ATOL = {"angle": 1e-9, "velocity": 1e-7, "pressure": 0.1, "spool": 1e-7}
 
 
 #: End stops at the joint limits (docs/parameters.md): stiffness [N·m/rad], damping [N·m·s/rad]
@@ -74,7 +77,7 @@ class Plant:
     def set_integrator(self, method: str = "rk4", rtol: float = DEFAULT_RTOL, atol=None, max_step: float = 1e-3,
                        stop_events: bool = True, controller: str = "pi") -> None:
         """Choose how :meth:`step` integrates: ``"rk4"`` (fixed steps of the ``dt`` passed to
-        step) or an error-controlled pair (``"dop853"``, ``"dopri5"``, ``"bs3"``) with relative tolerance
+        step) or an error-controlled pair (``"vern7"``, ``"dop853"``, ``"dopri5"``, ``"bs3"``) with relative tolerance
         ``rtol``, absolute tolerances ``atol`` per state kind (dict with keys angle [rad],
         velocity [rad/s], pressure [Pa], spool [V]; missing keys take :data:`DEFAULT_ATOL`),
         steps ≤ ``max_step`` [s], stop-crossing events on or off, and the ``"pi"`` or
@@ -253,13 +256,27 @@ def integrate_reference(plant: Plant, x0, u_of_t, t_end: float, rtol: float = 1e
     return sol
 
 
-def replay_reference(plant: Plant, x0, u, T: float, payload=None, rtol: float = 1e-10, method: str = "LSODA",
-                     atol=None, rhs: str = "numpy"):
+#: The tight reference of the accuracy checks: LSODA at this rtol, atol 1e-14 [rad, rad/s], 1e-5 [Pa],
+#: 1e-12 [V, V/s]. At rtol 1e-10 LSODA itself is off by ~1e-11 rad on the experiment cases (against
+#: Radau and DOP853 at rtol 1e-11 to 1e-13, which agree to 1e-14 rad), as much as RK4 at 1e-4 s there.
+REFERENCE_RTOL = 1e-12
+
+
+def reference_atol(n: int) -> np.ndarray:
+    """Absolute tolerances of :func:`replay_reference` for a state of size n."""
+    return np.concatenate([np.full(6, 1e-14), np.full(6, 1e-5), np.full(n - 12, 1e-12)])
+
+
+def replay_reference(plant: Plant, x0, u, T: float, payload=None, rtol: float = REFERENCE_RTOL,
+                     method: str = "LSODA", atol=None, rhs: str = "numpy"):
     """States at the hold boundaries of the plant driven by the held commands ``u`` (n, 3) [V],
     each held for ``T`` [s], integrated by :func:`integrate_reference` hold by hold (restarted
-    where the command jumps). ``payload`` (n,) [kg] sets the plant's payload for each hold.
-    Returns (n + 1, plant.n): x0, then the state after each hold."""
+    where the command jumps). ``payload`` (n,) [kg] sets the plant's payload for each hold;
+    ``atol`` defaults to :func:`reference_atol`. Returns (n + 1, plant.n): x0, then the state
+    after each hold."""
     u = np.asarray(u, float)
+    if atol is None:
+        atol = reference_atol(plant.n)
     out = np.empty((len(u) + 1, plant.n))
     out[0] = x = np.asarray(x0, float)
     for k, uk in enumerate(u):

@@ -58,7 +58,8 @@ def test_one_step_equals_scipy(plant, name, cls):
         assert np.all(np.abs(err[0] - e) <= scale + 1e-6 * np.abs(e)), np.abs(err[0] - e).max()
 
 
-@pytest.mark.parametrize("name,order,n0,order_e", [("dopri5", 5, 16, 4), ("bs3", 3, 16, 2), ("dop853", 8, 5, 5)])
+@pytest.mark.parametrize("name,order,n0,order_e", [("dopri5", 5, 16, 4), ("bs3", 3, 16, 2), ("dop853", 8, 5, 5),
+                                                   ("vern7", 7, 10, 6)])
 def test_tableau_order_on_a_linear_ode(name, order, n0, order_e):
     """The tableaux of TABLEAUX, stepped at fixed h on ẏ = M y (a damped, asymmetric 3×3
     system, exact solution expm): the global error falls by ≈ 2^order per halving, and the
@@ -93,6 +94,63 @@ def test_tableau_order_on_a_linear_ode(name, order, n0, order_e):
         assert 0.75 * 2**order < r < 1.35 * 2**order, (errs, r)
     r = ests[1] / ests[2]
     assert 0.75 * 2 ** (order_e + 1) < r < 1.35 * 2 ** (order_e + 1), (ests, r)
+
+
+def _nonlinear(y):
+    return np.array([y[1], 1.3 * (1.0 - y[0] ** 2) * y[1] - y[0] + 0.4 * y[2] ** 2, -0.7 * y[0] * y[2] + np.cos(y[1])])
+
+
+@pytest.mark.parametrize("name,order,n0", [("dopri5", 5, 4), ("bs3", 3, 8), ("dop853", 8, 2), ("vern7", 7, 2)])
+def test_tableau_order_on_a_nonlinear_ode(name, order, n0):
+    """A linear ODE checks only part of the order conditions: on a coupled nonlinear system
+    (van der Pol-like, three states), stepped at fixed h against solve_ivp at rtol 1e-14, the
+    global error of each tableau falls at least as fast as its order per halving (observed
+    orders of Verner 7(6): 7.3-7.7; a wrong digit in a coefficient drops it to 1-6)."""
+    y0, T = np.array([1.2, -0.4, 0.8]), 1.0
+    ref = solve_ivp(lambda t, y: _nonlinear(y), (0.0, T), y0, method="DOP853", rtol=2.3e-14, atol=1e-16).y[:, -1]
+    _, A, _, _, _ = _dopri.TABLEAUX[name]
+
+    def run(n):
+        h, y = T / n, y0.copy()
+        for _ in range(n):
+            K = np.zeros((A.shape[0], 3))
+            K[0] = _nonlinear(y)
+            for s in range(1, A.shape[0] - 1):
+                K[s] = _nonlinear(y + h * A[s, :s] @ K[:s])
+            y = y + h * A[-1, :-1] @ K[:-1]
+        return np.abs(y - ref).max()
+
+    errs = [run(n) for n in (n0, 2 * n0, 4 * n0)]
+    assert errs[-1] > 1e-13  # above the reference's round-off
+    for r in (errs[0] / errs[1], errs[1] / errs[2]):
+        assert r > 0.8 * 2**order, (errs, r)
+
+
+@pytest.mark.parametrize("name", ["dop853", "vern7", "dopri5"])
+def test_hold_evaluates_the_last_stage_only_when_needed(plant, name):
+    """A hold of one step equals one step of the pair (one_step) and costs 1 + (stages − 1)
+    evaluations when the error estimate does not use f(x_new) (DOP853: 12, Verner 7(6): 10),
+    one more when it does (DOPRI5: 7); a hold of two steps evaluates f(x_new) after the first."""
+    _, A, _, E, _ = _dopri.TABLEAUX[name]
+    ns = A.shape[0]
+    last = bool(np.any(E[:, -1] != 0.0))
+    x0 = plant.initial_state([0.15, 0.55, 1.1], [0.2, -0.1, 0.3])
+    u = np.array([0.4, -0.3, 0.2])
+    for T, n in ((1e-3, 1), (1e-3, 2)):
+        plant.set_integrator(name, rtol=1e-3, atol={"angle": 1e-3, "velocity": 1e-1, "pressure": 1e4},
+                             max_step=T / n)
+        x = x0.copy()
+        plant.step(x, u, T / 10, 10)
+        st = plant.integration_stats()
+        assert st["steps"] == n and st["rejected_steps"] == 0
+        assert st["rhs_evals"] == n * (ns - 1) + (1 if last else 0), st
+        y = x0.copy()
+        xn, err = np.empty(plant.n), np.empty((E.shape[0], plant.n))
+        for _ in range(n):
+            _dopri.one_step(y, u, T / n, plant.prm, plant.fric, plant.spool, plant.body, A, E, xn, err)
+            y = xn.copy()
+        assert np.array_equal(x, y)
+    plant.set_integrator("rk4")
 
 
 def test_error_follows_the_tolerance(plant):
