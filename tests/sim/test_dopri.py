@@ -11,7 +11,7 @@ from scipy.integrate import solve_ivp
 from scipy.integrate._ivp import rk
 
 from hydroarm.arm import load_arm
-from hydroarm.sim import _dopri, load_scenario, simulate
+from hydroarm.sim import _dopri, build_plant, load_scenario, simulate
 from hydroarm.sim.accuracy import check_accuracy, integrate_commands, state_errors, stop_press_case
 from hydroarm.sim.plant import DEFAULT_STUDY_INTEGRATOR, Plant, replay_reference
 
@@ -153,6 +153,30 @@ def test_hold_evaluates_the_last_stage_only_when_needed(plant, name):
     plant.set_integrator("rk4")
 
 
+def test_pi_memory_across_holds_keeps_one_step_per_hold():
+    """The sine case at 0 kg (where the default method's error estimate of a 1 ms step is 0.02-0.9):
+    once the start transient is over every hold is one step, because the PI controller's memory
+    runs on from hold to hold; restarted at each hold (a stats array of the older size without
+    that slot), its first proposal falls just short of the hold and > 2 % of the holds take two
+    steps."""
+    sc = load_scenario("paper-sim-sine", overrides={"integrator.method": DEFAULT_STUDY_INTEGRATOR, "duration": 1.0,
+                                                    "payload.times": [0.0], "payload.masses": [0.0]})
+    u = simulate(sc, progress=False).series["u"]
+    multi = {}
+    for memory in (True, False):
+        p = build_plant(sc)
+        p.record_steps()
+        if not memory:
+            p._stats = p._stats[:_dopri.S_ERR_PREV].copy()
+        x = p.initial_state(sc.initial.q, sc.initial.qd)
+        steps = []
+        for uk in u:
+            p.step(x, uk, sc.dt_plant, sc.substeps)
+            steps.append(p.trace[-1].shape[0])
+        multi[memory] = np.mean(np.array(steps[300:]) > 1)
+    assert multi[True] == 0.0 and multi[False] > 0.02, multi
+
+
 def test_error_follows_the_tolerance(plant):
     """Against the tight reference, each tenfold tightening makes DOP853 and DOPRI5 more accurate,
     each compared at every hold boundary (one call of Plant.step per hold)."""
@@ -213,36 +237,41 @@ def _accuracy(case, method, T):
 
 @pytest.mark.parametrize("case", PAPER_CASES)
 def test_default_error_control_is_at_least_as_accurate_as_rk4(case):
-    """Each integrator's own closed-loop run, replayed against the tight reference over 0.3 s:
-    the study default at its default tolerances is no less accurate than RK4 at 1e-4 s in q, q̇
-    and P, with at most half of RK4's right-hand-side evaluations."""
+    """Each integrator's own closed-loop run, replayed against the tight reference (LSODA at
+    rtol 1e-12) over 0.3 s, start transient included: the study default at its default
+    tolerances is no less accurate than RK4 at 1e-4 s in q, q̇ and P, with at most 0.35 of RK4's
+    right-hand-side evaluations (14 per 1 ms hold; 10 once the start transient is over)."""
     rk = _accuracy(case, "rk4", 0.3)
     ad = _accuracy(case, DEFAULT_STUDY_INTEGRATOR, 0.3)
     assert rk["replay_mismatch_rad"] == 0.0 and ad["replay_mismatch_rad"] == 0.0
     for kind in ("angle", "velocity", "pressure"):
         assert ad["errors"][kind] <= rk["errors"][kind], (kind, ad["errors"], rk["errors"])
-    assert ad["integration"]["rhs_evals"] <= 0.5 * rk["integration"]["rhs_evals"]
+    assert ad["integration"]["rhs_evals"] <= 0.35 * rk["integration"]["rhs_evals"]
 
 
 def test_stop_press_case_more_accurate_than_rk4():
     """Open loop, joint 3 driven into its lower stop (contact at ~0.3 s, pressing until 1 s):
-    the study default beats RK4 with and without contact events. With the C¹ stop law the events
-    change little (measured: q 15 % better with them, q̇ 14 % worse); with the earlier damper
-    that switched on at contact they made q 47× more accurate."""
+    the study default beats RK4 with and without contact events. The events (on by default) cost
+    < 1 % more evaluations and make q̇ more accurate (measured: 1.7×; q and P within 1 %, q's
+    largest error falls before the contact; over 20 s: 3.4× in q, 1.8× in q̇): the C¹ stop law's
+    second derivative still jumps at contact, where the error estimate is not to be trusted."""
     plant, x0, u, _ = stop_press_case(1.0)
     ref = replay_reference(plant, x0, u, 1e-3)
     assert (ref[:, 2] < plant.arm.lower_limits[2]).mean() > 0.5  # mostly inside the stop
-    out = {}
+    out, evals = {}, {}
     for method, events in (("rk4", True), (DEFAULT_STUDY_INTEGRATOR, True), (DEFAULT_STUDY_INTEGRATOR, False)):
         plant.set_integrator(method, stop_events=events)
         out[method, events] = state_errors(integrate_commands(plant, x0, u, 1e-3), ref, plant.n)
+        evals[method, events] = plant.integration_stats()["rhs_evals"]
         if method != "rk4" and events:
             assert plant.integration_stats()["stop_crossing_retries"] > 10
     best = out[DEFAULT_STUDY_INTEGRATOR, True]
     for kind in ("angle", "velocity", "pressure"):
         assert best[kind] <= out["rk4", True][kind], out
         assert out[DEFAULT_STUDY_INTEGRATOR, False][kind] <= out["rk4", True][kind], out
-        assert best[kind] <= 1.5 * out[DEFAULT_STUDY_INTEGRATOR, False][kind], out
+        assert best[kind] <= (0.7 if kind == "velocity" else 1.05) * out[DEFAULT_STUDY_INTEGRATOR, False][kind], out
+    assert evals[DEFAULT_STUDY_INTEGRATOR, True] <= 1.02 * evals[DEFAULT_STUDY_INTEGRATOR, False]
+    assert evals[DEFAULT_STUDY_INTEGRATOR, True] <= 0.6 * evals["rk4", True]
 
 
 def test_meta_reports_integration_figures():
