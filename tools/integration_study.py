@@ -4,8 +4,8 @@
 sizes of the study default integrator over the paper's sine case (payload changes marked) and
 over the open-loop stop case of hydroarm.sim.accuracy.stop_press_case (stop contacts marked).
 ``python tools/integration_study.py table [SECONDS]`` prints the Markdown table of max errors
-against the tight reference (LSODA, rtol 1e-10) for RK4 at 1e-4 s and the error-controlled
-integrators, on the six paper cases and the stop case, over the first SECONDS (default 20).
+against the tight reference (LSODA, rtol 1e-12) for RK4 at 1e-4 s and the error-controlled
+integrators (CONFIGS), on the six paper cases and the stop case, over the first SECONDS (default 20).
 """
 
 from __future__ import annotations
@@ -82,18 +82,26 @@ def figure(out=ROOT / "docs" / "integration" / "step_size.png") -> None:
     print(f"wrote {out}")
 
 
+#: Integrators of the table: name, scenario overrides. DOP853 at its own parity tolerances
+#: (rtol 3e-8, atol in proportion; at the defaults it is less accurate than RK4 in q̇ on the
+#: saw-tooth case's start).
+CONFIGS = (("rk4", {}),
+           ("dop853", {"integrator.rtol": 3e-8, "integrator.atol_angle_rad": 3e-10,
+                       "integrator.atol_velocity_rad_s": 3e-8, "integrator.atol_pressure_Pa": 0.03}),
+           ("vern7", {}))
+
+
 def table(seconds: float = 20.0) -> None:
     from hydroarm.sim import load_scenario, simulate
     from hydroarm.sim.accuracy import check_accuracy, integrate_commands, state_errors, stop_press_case
-    from hydroarm.sim.plant import replay_reference
+    from hydroarm.sim.plant import DEFAULT_ATOL, DEFAULT_RTOL, replay_reference
 
-    methods = ("rk4", "dopri5", "dop853")
     print("| case | integrator | max abs dq [rad] | max abs dq̇ [rad/s] | max abs dP [Pa] | RHS evals / s "
           "| steps rejected |")
     print("|---|---|---|---|---|---|---|")
     for case in CASES:
-        for m in methods:
-            sc = load_scenario(case, overrides={"duration": seconds, "integrator.method": m})
+        for m, ov in CONFIGS:
+            sc = load_scenario(case, overrides={"duration": seconds, "integrator.method": m, **ov})
             res = simulate(sc, progress=False)
             a = check_accuracy(sc, res, 0.0, seconds)
             e, ig = a["errors"], a["integration"]
@@ -101,11 +109,15 @@ def table(seconds: float = 20.0) -> None:
                   f"{ig['rhs_evals'] / seconds:,.0f} | {ig.get('rejected_steps', '—')} |", flush=True)
     plant, x0, u, _ = stop_press_case(seconds)
     ref = replay_reference(plant, x0, u, 1e-3, rhs="compiled")
-    for m in methods:
-        plant.set_integrator(m)
+    for m, ov in CONFIGS + (("vern7", {"integrator.stop_events": False}),):
+        rtol = ov.get("integrator.rtol", DEFAULT_RTOL)
+        atol = {k: v * rtol / DEFAULT_RTOL for k, v in DEFAULT_ATOL.items()}
+        events = ov.get("integrator.stop_events", True)
+        plant.set_integrator(m, rtol=rtol, atol=atol, stop_events=events)
         e = state_errors(integrate_commands(plant, x0, u, 1e-3), ref, plant.n)
         ig = plant.integration_stats()
-        print(f"| stop case (open loop) | {m} | {e['angle']:.1e} | {e['velocity']:.1e} | {e['pressure']:.1e} | "
+        name = m if events else f"{m}, stop events off"
+        print(f"| stop case (open loop) | {name} | {e['angle']:.1e} | {e['velocity']:.1e} | {e['pressure']:.1e} | "
               f"{ig['rhs_evals'] / seconds:,.0f} | {ig.get('rejected_steps', '—')} |", flush=True)
 
 

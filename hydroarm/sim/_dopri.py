@@ -182,7 +182,7 @@ TABLEAUX = {
         [5 / 72, -1 / 12, -1 / 9, 1 / 8],
         2),
     "dop853": _tableau(_DOP853_C, _DOP853_A, _DOP853_B, _DOP853_E5, 7, _DOP853_E3),
-    "vern7": _tableau(_V76_C, _V76_A, _V76_B, [b - d for b, d in zip(_V76_B, _V76_D)] + [0.0], 6),
+    "vern7": _tableau(_V76_C, _V76_A, _V76_B, [b - d for b, d in zip(_V76_B, _V76_D, strict=True)] + [0.0], 6),
 }
 
 

@@ -68,7 +68,8 @@ class IntegratorSection:
     tolerances apply to the error-controlled methods only; rk4 steps dt_plant."""
 
     method: str = field("rk4", choices=INTEGRATORS,
-                        doc="rk4: classic RK4 at dt_plant (the paper); vern7, dop853, dopri5, bs3: error-controlled, per hold")
+                        doc="rk4: classic RK4 at dt_plant (the paper); vern7, dop853, dopri5, bs3: error-controlled,"
+                            " per hold")
     rtol: float = field(DEFAULT_RTOL, gt=0.0, lt=1.0, doc="relative tolerance")
     atol_angle_rad: float = field(DEFAULT_ATOL["angle"], gt=0.0, unit="rad", doc="absolute tolerance, joint angles")
     atol_velocity_rad_s: float = field(DEFAULT_ATOL["velocity"], gt=0.0, unit="rad/s",
