@@ -5,7 +5,8 @@ sizes of the study default integrator over the paper's sine case (payload change
 over the open-loop stop case of hydroarm.sim.accuracy.stop_press_case (stop contacts marked).
 ``python tools/integration_study.py table [SECONDS]`` prints the Markdown table of max errors
 against the tight reference (LSODA, rtol 1e-12) for RK4 at 1e-4 s and the error-controlled
-integrators (CONFIGS), on the six paper cases and the stop case, over the first SECONDS (default 20).
+integrators (CONFIGS), all driven by the same held commands (RK4's closed-loop run), on the six
+paper cases and the stop case, over the first SECONDS (default 20).
 """
 
 from __future__ import annotations
@@ -62,7 +63,7 @@ def figure(out=ROOT / "docs" / "integration" / "step_size.png") -> None:
         ok = kind == 0
         ax.semilogy(t[ok], h[ok], ".", ms=1.5, color="C0", label="accepted step")
         ax.semilogy(t[kind == 1], h[kind == 1], "x", ms=4, color="C3", label="rejected (error test)")
-        ax.semilogy(t[kind == 2], h[kind == 2], "^", ms=4, color="C2", label="retried at a stop contact or turn")
+        ax.semilogy(t[kind == 2], h[kind == 2], "^", ms=4, color="C2", label="retried at a stop contact")
         ax.axhline(1e-4, color="k", lw=0.8, ls=":", label="RK4 step 1e-4 s")
         ax.set_ylabel("step [s]")
         ax.set_title(title, fontsize=10)
@@ -91,22 +92,46 @@ CONFIGS = (("rk4", {}),
            ("vern7", {}))
 
 
+def _replay(plant, x0, u, T, payload=None):
+    """States at the hold boundaries of ``plant`` (its own integrator) under the held commands."""
+    x = np.array(x0, float)
+    out = np.empty((len(u) + 1, plant.n))
+    out[0] = x
+    for k, uk in enumerate(u):
+        if payload is not None and plant.arm.payload_kg != payload[k]:
+            plant.set_payload(float(payload[k]))
+        plant.step(x, uk, 1e-4, int(round(T / 1e-4)))
+        out[k + 1] = x
+    return out
+
+
+def _row(case, name, e, ig, seconds):
+    print(f"| {case} | {name} | {e['angle']:.1e} | {e['velocity']:.1e} | {e['pressure']:.1e} | "
+          f"{ig['rhs_evals'] / seconds:,.0f} | {ig.get('rejected_steps', '—')} |", flush=True)
+
+
 def table(seconds: float = 20.0) -> None:
-    from hydroarm.sim import load_scenario, simulate
-    from hydroarm.sim.accuracy import check_accuracy, integrate_commands, state_errors, stop_press_case
+    """One closed-loop run per case (RK4's), its held commands and payloads replayed through each
+    integrator of CONFIGS and once through the tight reference: every integrator sees the same
+    inputs, and one reference per case keeps the table cheap."""
+    from hydroarm.sim import build_plant, load_scenario, simulate
+    from hydroarm.sim.accuracy import state_errors, stop_press_case
     from hydroarm.sim.plant import DEFAULT_ATOL, DEFAULT_RTOL, replay_reference
 
     print("| case | integrator | max abs dq [rad] | max abs dq̇ [rad/s] | max abs dP [Pa] | RHS evals / s "
           "| steps rejected |")
     print("|---|---|---|---|---|---|---|")
     for case in CASES:
+        sc = load_scenario(case, overrides={"duration": seconds})
+        res = simulate(sc, progress=False)
+        u, payload = res.series["u"], res.series["payload_kg"]
+        plant = build_plant(sc)
+        x0 = plant.initial_state(sc.initial.q, sc.initial.qd)
+        ref = replay_reference(plant, x0, u, sc.dt_control, payload=payload, rhs="compiled")
         for m, ov in CONFIGS:
-            sc = load_scenario(case, overrides={"duration": seconds, "integrator.method": m, **ov})
-            res = simulate(sc, progress=False)
-            a = check_accuracy(sc, res, 0.0, seconds)
-            e, ig = a["errors"], a["integration"]
-            print(f"| {case} | {m} | {e['angle']:.1e} | {e['velocity']:.1e} | {e['pressure']:.1e} | "
-                  f"{ig['rhs_evals'] / seconds:,.0f} | {ig.get('rejected_steps', '—')} |", flush=True)
+            p = build_plant(load_scenario(case, overrides={"duration": seconds, "integrator.method": m, **ov}))
+            X = _replay(p, x0, u, sc.dt_control, payload)
+            _row(case, m, state_errors(X, ref, p.n), p.integration_stats(), seconds)
     plant, x0, u, _ = stop_press_case(seconds)
     ref = replay_reference(plant, x0, u, 1e-3, rhs="compiled")
     for m, ov in CONFIGS + (("vern7", {"integrator.stop_events": False}),):
@@ -114,11 +139,9 @@ def table(seconds: float = 20.0) -> None:
         atol = {k: v * rtol / DEFAULT_RTOL for k, v in DEFAULT_ATOL.items()}
         events = ov.get("integrator.stop_events", True)
         plant.set_integrator(m, rtol=rtol, atol=atol, stop_events=events)
-        e = state_errors(integrate_commands(plant, x0, u, 1e-3), ref, plant.n)
-        ig = plant.integration_stats()
-        name = m if events else f"{m}, stop events off"
-        print(f"| stop case (open loop) | {name} | {e['angle']:.1e} | {e['velocity']:.1e} | {e['pressure']:.1e} | "
-              f"{ig['rhs_evals'] / seconds:,.0f} | {ig.get('rejected_steps', '—')} |", flush=True)
+        X = _replay(plant, x0, u, 1e-3)
+        _row("stop case (open loop)", m if events else f"{m}, stop events off", state_errors(X, ref, plant.n),
+             plant.integration_stats(), seconds)
 
 
 if __name__ == "__main__":
