@@ -84,7 +84,7 @@ def stop_press_case(duration: float = 20.0, dt_control: float = 1e-3):
 
     5 kg payload; commands held for ``dt_control`` [s]: u1 = 0.6 sin(2πt/5), u2 = 0.4 sin(2πt/3)
     and u3 = +1.5 V (toward the stop) for 2.5 s of every 4 s, −1.0 V otherwise [V]. From
-    q = (0.1, 0.6, 0.6) rad at rest, joint 3 meets its stop at about 0.3 s, presses into it
+    q = (0.1, 0.6, 0.6) rad at rest, joint 3 meets its stop at about 0.11 s, presses into it
     until 2.5 s, leaves, and comes back every 4 s. Returns (plant, x0, u (n, 3), t (n,)).
     """
     from hydroarm.actuators import ArmActuators

@@ -250,7 +250,7 @@ def test_default_error_control_is_at_least_as_accurate_as_rk4(case):
 
 
 def test_stop_press_case_more_accurate_than_rk4():
-    """Open loop, joint 3 driven into its lower stop (contact at ~0.3 s, pressing until 1 s):
+    """Open loop, joint 3 driven into its lower stop (contact at ~0.11 s, pressing until 1 s):
     the study default beats RK4 with and without contact events. The events (on by default) cost
     < 1 % more evaluations and make q̇ more accurate (measured: 1.7×; q and P within 1 %, q's
     largest error falls before the contact; over 20 s: 3.4× in q, 1.8× in q̇): the C¹ stop law's
