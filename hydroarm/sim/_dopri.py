@@ -284,22 +284,15 @@ def hold(x, u, T, prm, fric, spool, body, A, E, error_order, beta, atol, rtol, h
     """
     m = x.size
     ns = A.shape[0]
-    # one allocation per hold for all the scratch arrays (nine separate ones cost ~8 % of a hold)
-    nk, ne = ns * m, E.shape[0] * m
-    buf = np.empty(nk + m + ne + 12 + (m - 6) + N_WS)
-    K = buf[0:nk].reshape((ns, m))
-    xn = buf[nk:nk + m]
-    o = nk + m
-    err = buf[o:o + ne].reshape((E.shape[0], m))
-    o += ne
-    qs = buf[o:o + 3]
-    vs = buf[o + 3:o + 6]
-    tau = buf[o + 6:o + 9]
-    qdd = buf[o + 9:o + 12]
-    o += 12
-    dh = buf[o:o + m - 6]
-    ws = buf[o + m - 6:o + m - 6 + N_WS]
-    ws[:] = 0.0
+    K = np.empty((ns, m))
+    xn = np.empty(m)
+    err = np.empty((E.shape[0], m))
+    qs = np.empty(3)
+    vs = np.empty(3)
+    tau = np.empty(3)
+    qdd = np.empty(3)
+    dh = np.empty(m - 6)
+    ws = np.zeros(N_WS)
     alpha = 1.0 / (error_order + 1.0) - 0.75 * beta
     # f(x_new) is needed within a step only if the error estimate uses it (DOPRI5, BS3); else
     # (DOP853) it is evaluated after an accepted step only if another step of the hold follows
