@@ -190,32 +190,24 @@ TABLEAUX = {
 def _step(x, u, h, A, E, K, xn, err, last, prm, fric, spool, body, qs, vs, tau, dh, qdd, ws):
     """One embedded RK step from x (K[0] = f(x) given): xn ← x(t + h), err[r] ← h Σ E[r, i] k_i
     for each row r of E, and K[s] ← f(xn) if ``last`` (else K[s] is left as it was: the caller
-    evaluates it only if it needs it). Zero coefficients of A are skipped."""
+    evaluates it only if it needs it)."""
     ns = K.shape[0]
     m = x.size
     for s in range(1, ns):
         for j in range(m):
-            xn[j] = 0.0
-        for r in range(s):
-            a = A[s, r]
-            if a != 0.0:
-                for j in range(m):
-                    xn[j] += a * K[r, j]
-        for j in range(m):
-            xn[j] = x[j] + h * xn[j]
+            acc = 0.0
+            for r in range(s):
+                acc += A[s, r] * K[r, j]
+            xn[j] = x[j] + h * acc
         if s < ns - 1 or last:
             derivative(xn, u, prm, fric, spool, body, K[s], qs, vs, tau, dh, qdd, ws)
     ne = ns if last else ns - 1
     for q in range(E.shape[0]):
         for j in range(m):
-            err[q, j] = 0.0
-        for r in range(ne):
-            e = E[q, r]
-            if e != 0.0:
-                for j in range(m):
-                    err[q, j] += e * K[r, j]
-        for j in range(m):
-            err[q, j] *= h
+            acc = 0.0
+            for r in range(ne):
+                acc += E[q, r] * K[r, j]
+            err[q, j] = h * acc
 
 
 @njit(cache=True)
