@@ -274,6 +274,30 @@ def test_stop_press_case_more_accurate_than_rk4():
     assert evals[DEFAULT_STUDY_INTEGRATOR, True] <= 0.6 * evals["rk4", True]
 
 
+def test_reference_is_tight_against_rk4_error():
+    """The accuracy checks' reference (LSODA at REFERENCE_RTOL) agrees with scipy's DOP853 at rtol
+    1e-13 (another method and code) to under a tenth of RK4's own error on a smooth experiment
+    case, in every state kind; LSODA at the former rtol 1e-10 does not (it is off by about RK4's
+    error there)."""
+    from hydroarm.sim.plant import REFERENCE_RTOL, reference_atol
+
+    sc = load_scenario("paper-exp-sine-5kg", overrides={"duration": 0.15})
+    res = simulate(sc, progress=False)
+    u, pl = res.series["u"], res.series["payload_kg"]
+    plant = build_plant(sc)
+    x0 = plant.initial_state(sc.initial.q, sc.initial.qd)
+    tight = replay_reference(plant, x0, u, sc.dt_control, payload=pl, rhs="compiled", method="DOP853",
+                             rtol=1e-13, atol=reference_atol(plant.n))
+    rk = state_errors(integrate_commands(plant, x0, u, sc.dt_control), tight, plant.n)
+    ref = state_errors(replay_reference(plant, x0, u, sc.dt_control, payload=pl, rhs="compiled"), tight, plant.n)
+    old = state_errors(replay_reference(plant, x0, u, sc.dt_control, payload=pl, rhs="compiled", rtol=1e-10),
+                       tight, plant.n)
+    assert REFERENCE_RTOL <= 1e-12
+    for kind in ("angle", "velocity", "pressure"):
+        assert ref[kind] < 0.1 * rk[kind], (kind, ref, rk)
+    assert any(old[k] > 0.1 * rk[k] for k in ("angle", "velocity", "pressure")), (old, rk)
+
+
 def test_meta_reports_integration_figures():
     sc = load_scenario("paper-exp-step", overrides={"duration": 0.05, "integrator.method": "dopri5"})
     m = simulate(sc, progress=False).meta["integration"]
