@@ -81,3 +81,10 @@ class AFBSMC(FBSMC):
         return _f.afbsmc_step(q, qd, p, reference.q_d, reference.qd_d, reference.qdd_d, M, C, G,
                               self._fa, self._ha, self._fb, self._hb, self._cfg, self._g, self._scal,
                               self._prm, self._work)
+
+    def loop_kernel(self) -> tuple[str, dict]:
+        """:meth:`BSMC.loop_kernel <hydroarm.control.bsmc.BSMC.loop_kernel>` for
+        :func:`~hydroarm.control._fused_kernel.afbsmc_step`."""
+        arrays = super().loop_kernel()[1]
+        arrays.update(fb=self._fb, hb=self._hb)
+        return "afbsmc", arrays

@@ -216,10 +216,21 @@ class BSMC(Controller):
             raise MeasurementError(f"{self.name}: bad measurement at t = {t!r} [s]: {exc}") from None
         status = self._step(q, qd, measurement.p, reference, M, C, G)
         if status != _k.OK:
-            self._raise(status, t, measurement, reference)
+            self.loop_error(status, t, measurement, reference)
         return self._rec
 
-    def _raise(self, status: int, t, measurement, reference) -> None:
+    def loop_kernel(self) -> tuple[str, dict]:
+        """The compiled law and the arrays it works on, for a loop that runs many periods in one
+        compiled call (:mod:`hydroarm.sim._loop`): the kernel's name (``"bsmc"``, ``"fbsmc"``,
+        ``"afbsmc"``) and this controller's own arrays (``work`` holds its state and record, so
+        :meth:`update` carries on from where that loop stopped), with ``model`` the nominal
+        Pinocchio model whose M, C, G the loop computes as :meth:`update_record` does."""
+        return "bsmc", {"model": self._model, "K1": self._K1, "eta": self._eta, "gains": self._g,
+                        "scal": self._scal, "prm": self._prm, "work": self._work}
+
+    def loop_error(self, status: int, t, measurement, reference) -> None:
+        """Raise what a kernel status other than OK means at sample time t [s] (the exception
+        :meth:`update` raises), for :meth:`update_record` and the compiled loop."""
         if status == _k.BAD_INPUT:
             bad = [f"{name}={np.asarray(v)}" for name, v in (
                 ("q", measurement.q), ("qd", measurement.qd), ("p", measurement.p), ("q_d", reference.q_d),

@@ -50,3 +50,10 @@ class FBSMC(BSMC):
     def _step(self, q, qd, p, reference, M, C, G) -> int:
         return _f.fbsmc_step(q, qd, p, reference.q_d, reference.qd_d, reference.qdd_d, M, C, G,
                              self._fa, self._ha, self._cfg, self._g, self._scal, self._prm, self._work)
+
+    def loop_kernel(self) -> tuple[str, dict]:
+        """:meth:`BSMC.loop_kernel <hydroarm.control.bsmc.BSMC.loop_kernel>` for
+        :func:`~hydroarm.control._fused_kernel.fbsmc_step`."""
+        arrays = super().loop_kernel()[1]
+        arrays.update(fa=self._fa, ha=self._ha, cfg=self._cfg)
+        return "fbsmc", arrays

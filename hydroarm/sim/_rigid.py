@@ -269,3 +269,38 @@ def forward_dynamics_ws(body, q, v, tau, qdd, ws):
     qdd[2] = y2 / L22
     qdd[1] = (y1 - L21 * qdd[2]) / L11
     qdd[0] = (y0 - L10 * qdd[1] - L20 * qdd[2]) / L00
+
+
+@njit(cache=True)
+def mass_coriolis_gravity(body, q, v, M, C, G, ws):
+    """M (3, 3), C (3, 3) and G (3,) of the chain at (q, q̇ = ``v``), the terms of Eq. 1 a
+    controller's law uses, with ``ws`` (:func:`workspace`) as scratch memory.
+
+    G is the RNEA at rest without acceleration; M is built column by column as in
+    :func:`forward_dynamics_ws` (full, symmetric). C is the Christoffel form (Ṁ − 2C skew, the
+    matrix ``pin.computeCoriolisMatrix`` gives): with the RNEA's velocity terms
+    Q(w) = C(q, w) w = Γ(w, w), a quadratic form whose symmetric bilinear form Γ(a, b)_i =
+    Σ_jk Γ_ijk a_j b_k holds the Christoffel symbols, column j of C(q, v) is Γ(e_j, v) =
+    (Q(v + e_j) − Q(v − e_j)) / 4 (polarisation; e_j a unit velocity of joint j [rad/s])."""
+    Rs = ws[WS_RS:WS_RS + 27].reshape((3, 3, 3))
+    f = ws[WS_F:WS_F + 18].reshape((3, 6))
+    col = ws[WS_COL:WS_COL + 3]
+    zero = ws[WS_ZERO:WS_ZERO + 3]
+    w = ws[WS_NLE:WS_NLE + 3]
+    zero[:] = 0.0
+    _rnea(body, q, zero, zero, True, G, Rs, f)  # also leaves the rotations of q in Rs
+    for j in range(3):
+        _mass_column(body, j, Rs, col, f)
+        for r in range(3):
+            M[r, j] = col[r]
+    for j in range(3):
+        for r in range(3):
+            w[r] = v[r]
+        w[j] = v[j] + 1.0
+        _rnea(body, q, w, zero, False, col, Rs, f)
+        for r in range(3):
+            C[r, j] = col[r]
+        w[j] = v[j] - 1.0
+        _rnea(body, q, w, zero, False, col, Rs, f)
+        for r in range(3):
+            C[r, j] = 0.25 * (C[r, j] - col[r])

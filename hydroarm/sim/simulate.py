@@ -38,6 +38,7 @@ import numpy as np
 from hydroarm import __version__
 from hydroarm.errors import Interrupted, ScenarioError, SimulationDiverged, interrupt_handled
 from hydroarm.sensors import SensorModel
+from hydroarm.sim import _loop
 from hydroarm.sim._rk4 import state_within
 from hydroarm.sim.machine import controller_machine, plant_machine, resolve_urdf, resolved_scenario
 from hydroarm.sim.metrics import run_facts
@@ -174,7 +175,7 @@ def _progress(total: int, enabled: bool, desc: str, dt: float = 1.0):
 
 
 def simulate(scenario, progress: bool = True, viz=False, controller=None, controller_name: str | None = None,
-             realtime: bool = True, reference=None) -> Result:
+             realtime: bool = True, reference=None, compiled: bool = True) -> Result:
     """Run a scenario; returns a :class:`Result` (raises SimulationDiverged with ``.result`` kept).
 
     ``reference``: a Python callable ``f(t) -> (q_d, qd_d, qdd_d)`` (t a float [s]; three
@@ -187,6 +188,10 @@ def simulate(scenario, progress: bool = True, viz=False, controller=None, contro
     [s], ``reset()`` and ``update(t, measurement, reference)``, see
     :class:`hydroarm.control.Controller`); its ``dt`` must be the scenario's dt_control.
     ``controller_name``: a registered name or ``module:Class`` instead of the scenario's.
+
+    ``compiled``: run the built-in controllers' periods in compiled blocks
+    (:mod:`hydroarm.sim._loop`; the same series to round-off, several times less time around the
+    plant); False runs every controller through the Python loop, one call per period.
     """
     sc = scenario
     if reference is not None:
@@ -234,31 +239,40 @@ def simulate(scenario, progress: bool = True, viz=False, controller=None, contro
     next_change = pay_times[1][0] - 1e-12 if len(pay_times) > 1 else np.inf
     k = 0
     view = bar = None
+    loop = _loop.loop_for(ctrl, plant, sensors, layout) if compiled else None
     try:  # (the view and the progress start inside: an interrupt from here on keeps the samples so far)
         view = _start_view(viz, arm, realtime)
         bar = _progress(N, progress and sc.duration * 0.2 > 1.0, f"{sc.name} [{getattr(ctrl, 'name', 'controller')}]",
                         sc.dt_control)
-        for k, tk in enumerate(t.tolist()):
-            if tk >= next_change:
-                while next_pay < len(pay_times) and tk >= pay_times[next_pay][0] - 1e-12:
-                    plant.set_payload(pay_times[next_pay][1])
-                    next_pay += 1
-                next_change = pay_times[next_pay][0] - 1e-12 if next_pay < len(pay_times) else np.inf
-            states[k] = x[0:12]
-            measure(tk, x, noise[k], s_cfg, s_scal, s_est, meas[k])
-            u = control(rows[k], tk, unchecked_measurement(tk, seen[k], qd_measured),
-                        unchecked_reference(q_ro[k], qd_ro[k], qdd_ro[k]))
-            plant.step(x, u, dt, sub)
-            if not state_within(x, *plant.bounds):
-                _check(x, tk + sc.dt_control, *plant.bounds)
-            if view is not None:
-                view.update(tk, x[0:3], q_d[k], arm.payload_kg, force=(k == N - 1))
-            if bar is not None:
-                bar.update(1)
+        if loop is not None:
+            k = _run_compiled(loop, ctrl, plant, x, rows, noise, t, sc, pay_times, seen, qd_measured,
+                              (q_ro, qd_ro, qdd_ro), view, bar, q_d)
+        else:
+            for k, tk in enumerate(t.tolist()):
+                if tk >= next_change:
+                    while next_pay < len(pay_times) and tk >= pay_times[next_pay][0] - 1e-12:
+                        plant.set_payload(pay_times[next_pay][1])
+                        next_pay += 1
+                    next_change = pay_times[next_pay][0] - 1e-12 if next_pay < len(pay_times) else np.inf
+                states[k] = x[0:12]
+                measure(tk, x, noise[k], s_cfg, s_scal, s_est, meas[k])
+                u = control(rows[k], tk, unchecked_measurement(tk, seen[k], qd_measured),
+                            unchecked_reference(q_ro[k], qd_ro[k], qdd_ro[k]))
+                plant.step(x, u, dt, sub)
+                if not state_within(x, *plant.bounds):
+                    _check(x, tk + sc.dt_control, *plant.bounds)
+                if view is not None:
+                    view.update(tk, x[0:3], q_d[k], arm.payload_kg, force=(k == N - 1))
+                if bar is not None:
+                    bar.update(1)
     except SimulationDiverged as exc:
+        if loop is not None:
+            k = loop.failed_at
         status, message, k_end = "diverged", str(exc), k + 1
     except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM raised as Interrupted: keep samples [0, k)
         interrupt_handled()
+        if loop is not None:
+            k = int(loop.prog[0])  # the periods the compiled loop completed
         signum = getattr(exc, "signum", 2)
         status, k_end = "interrupted", k
         message = f"{str(exc) or 'interrupted (SIGINT)'} at t = {k * sc.dt_control:.4f} [s]"
@@ -291,6 +305,55 @@ def simulate(scenario, progress: bool = True, viz=False, controller=None, contro
         err.result = result
         raise err
     return result
+
+
+#: Periods per compiled block: progress, the live view and Ctrl-C are served between blocks.
+BLOCK = 1000
+#: [s] of simulated time per compiled block while a live view is open (its frames, its pacing).
+VIEW_BLOCK_S = 0.02
+
+
+def _run_compiled(loop, ctrl, plant, x, rows, noise, t, sc, pay_times, seen, qd_measured, refs, view, bar, q_d):
+    """The periods of a run in compiled blocks (:mod:`hydroarm.sim._loop`), split at payload
+    changes (the plant's body is re-packed between blocks) and every :data:`BLOCK` periods;
+    raises what the Python loop raises, with ``loop.failed_at`` the period it failed at.
+    Returns the number of periods run."""
+    N = len(t)
+    tl = t.tolist()
+    noise = np.ascontiguousarray(noise)
+    block = max(1, round(VIEW_BLOCK_S / sc.dt_control)) if view is not None else BLOCK
+    dt_c = sc.dt_control
+    next_pay = 1
+    next_change = pay_times[1][0] - 1e-12 if len(pay_times) > 1 else np.inf
+    k = 0
+    while k < N:
+        if tl[k] >= next_change:
+            while next_pay < len(pay_times) and tl[k] >= pay_times[next_pay][0] - 1e-12:
+                plant.set_payload(pay_times[next_pay][1])
+                next_pay += 1
+            next_change = pay_times[next_pay][0] - 1e-12 if next_pay < len(pay_times) else np.inf
+        k1 = min(N, (k // block + 1) * block, int(np.searchsorted(t, next_change, side="left")))
+        status = loop.run(k, k1, x, rows, noise, sc.dt_plant, sc.substeps)
+        done = int(loop.prog[0])
+        if status != _loop.DONE:
+            loop.failed_at = done if status == _loop.CONTROL else done - 1
+            kf = loop.failed_at
+            if status == _loop.CONTROL:
+                q_ro, qd_ro, qdd_ro = refs
+                ctrl.loop_error(int(loop.prog[1]), tl[kf], unchecked_measurement(tl[kf], seen[kf], qd_measured),
+                                unchecked_reference(q_ro[kf], qd_ro[kf], qdd_ro[kf]))
+            elif status == _loop.HOLD:
+                raise SimulationDiverged(loop.hold_message(sc.dt_plant * sc.substeps))
+            else:
+                _check(x, tl[kf] + dt_c, *plant.bounds)
+            raise SimulationDiverged(f"t = {tl[kf] + dt_c:.4f} [s]: the compiled loop stopped (status {status}, "
+                                     f"controller status {int(loop.prog[1])})")
+        if view is not None:
+            view.update(tl[done - 1], x[0:3], q_d[done - 1], plant.arm.payload_kg, force=(done == N))
+        if bar is not None:
+            bar.update(done - k)
+        k = done
+    return N - 1
 
 
 def _with_user_reference(sc, f):
