@@ -38,7 +38,7 @@ def _pair(case, controller, tmp_path):
     name, ov = CASES[case]
     sc = load_scenario(name, ov)
     ctrl_sim = build_controller(sc, controller) if isinstance(controller, str) else controller(sc.dt_control)
-    sim = simulate(sc, progress=False, controller=ctrl_sim)
+    sim = simulate(sc, progress=False, controller=ctrl_sim, compiled=False)  # the Python loop: ControlStep, as run_loop
     ctrl_rig = build_controller(sc, controller) if isinstance(controller, str) else controller(sc.dt_control)
     rig = SimRig(sc, sim=SimSection(sensors="scenario", latency_samples=0))
     arm = load_arm(resolve_urdf(sc.arm.urdf))
