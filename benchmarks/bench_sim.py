@@ -12,7 +12,10 @@ the 20 s sine case (AFBSMC; sensors, controller, log, everything a run returns) 
 plant stepped open loop for the same 200,000 RK4 steps (``plant.step`` once per control period,
 a constant command). Both are CPU time of this process (``time.process_time``, best of 2), which
 a shared machine's other load disturbs less than wall time. ``sim.<controller>.loop_over_plant_ratio``
-is the same for the other built-in controllers.
+is the same for the other built-in controllers. ``simulate`` runs the built-in controllers in
+its compiled loop (hydroarm.sim._loop: many periods per numba call), so what the ratio measures
+beyond the plant is that loop's sensor, M, C, G and control law per period and the post-run
+passes, not per-sample Python.
 """
 
 from __future__ import annotations

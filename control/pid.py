@@ -23,7 +23,6 @@ import numpy as np
 from hydroarm.actuators.kernel import actuator_positions
 from hydroarm.control.gains import Gains
 from hydroarm.control.interface import RECORD_ROWS, Command, Controller, Measurement, Reference, command_from_record
-
 from numba import njit
 
 from hydroarm.errors import MeasurementError, ParameterError
