@@ -211,3 +211,13 @@ def test_interrupt_keeps_the_periods_the_compiled_loop_completed(monkeypatch):
     assert res.status == "interrupted" and len(res) == 225
     for name in full.series:
         assert np.array_equal(res.series[name], full.series[name][:225]), name
+
+
+def test_progress_lines_every_thousand_periods(monkeypatch, capsys):
+    """Blocks end on multiples of 1000 periods (also around a payload change), where the
+    line progress reads the clock."""
+    monkeypatch.setattr(importlib.import_module("hydroarm.sim.simulate"), "PROGRESS_INTERVAL", 0.0)
+    sc = _scenario("pid", "dop853", duration=5.2)
+    simulate(sc, progress=True)
+    lines = [ln for ln in capsys.readouterr().err.splitlines() if "of 5.2 [s] simulated" in ln]
+    assert [ln.split(":")[1].split()[0] for ln in lines] == ["1", "2", "3", "4", "5"]
