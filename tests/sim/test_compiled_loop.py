@@ -56,9 +56,12 @@ def test_mass_coriolis_gravity_equal_pinocchio(name):
         assert np.allclose(G, Gp, rtol=0, atol=1e-12 * max(1.0, np.abs(Gp).max()))
     # Ṁ − 2C is skew (finite difference of M along v), the property the law's proof uses
     q, v, h = rng.uniform(-3, 3, 3), rng.normal(0, 2, 3), 1e-6
-    Mf, Mb = (_rigid.mass_coriolis_gravity(body, q + s * h * v, v, M, C, G, ws) or M.copy() for s in (1, -1))
+    Ms = []
+    for s in (1.0, -1.0):
+        _rigid.mass_coriolis_gravity(body, q + s * h * v, v, M, C, G, ws)
+        Ms.append(M.copy())
     _rigid.mass_coriolis_gravity(body, q, v, M, C, G, ws)
-    S = (Mf - Mb) / (2 * h) - 2 * C
+    S = (Ms[0] - Ms[1]) / (2 * h) - 2 * C  # central difference: error O(h²) plus round-off 1e-16 / h
     assert np.abs(S + S.T).max() < 1e-6 * np.abs(C).max()
 
 
