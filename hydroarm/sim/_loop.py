@@ -166,6 +166,8 @@ class ClosedLoop:
                               layout.block("REF").start, layout.block("CMD").start], dtype=np.int64)
         self.s_cfg, self.s_scal, self.s_est = sensors.kernel_args
         self.prog = np.zeros(2, dtype=np.int64)
+        #: The period a run stopped at (set by the simulator when a status is not DONE).
+        self.failed_at = 0
         self.v_bound = np.ascontiguousarray(plant.bounds[0], dtype=f64)
         self.p_bound = float(plant.bounds[1])
 

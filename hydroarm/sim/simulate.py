@@ -9,7 +9,10 @@ the control grid, so changes fall exactly on step boundaries), the sensors measu
 (:class:`hydroarm.sensors.SensorModel`), the controller computes u and the sample is logged
 (:class:`hydroarm.sim.step.ControlStep`, the step the rig loop runs too), and the plant advances
 one control period with u held (RK4 at dt_plant, or the scenario's error-controlled integrator).
-The log is one row per sample (:data:`hydroarm.sim.step.SIM_COLUMNS`); τ, x3, the true load
+For the built-in controllers these periods run in compiled blocks (:mod:`hydroarm.sim._loop`, up
+to :data:`BLOCK` periods per call, Python between blocks for payload changes, progress, the live
+view and Ctrl-C); ``simulate(..., compiled=False)`` and any other controller run them one Python
+iteration each. The log is one row per sample (:data:`hydroarm.sim.step.SIM_COLUMNS`); τ, x3, the true load
 torque of Eq. 2 and the end-effector positions are computed from the logged states after the
 loop, in compiled passes. A NaN, an infinite value or a state past
 its physical bound stops the run with :class:`~hydroarm.errors.SimulationDiverged`; the result
@@ -317,7 +320,7 @@ def _run_compiled(loop, ctrl, plant, x, rows, noise, t, sc, pay_times, seen, qd_
     """The periods of a run in compiled blocks (:mod:`hydroarm.sim._loop`), split at payload
     changes (the plant's body is re-packed between blocks) and every :data:`BLOCK` periods;
     raises what the Python loop raises, with ``loop.failed_at`` the period it failed at.
-    Returns the number of periods run."""
+    Returns the index of the last period, as the Python loop leaves ``k``."""
     N = len(t)
     tl = t.tolist()
     noise = np.ascontiguousarray(noise)
