@@ -206,8 +206,8 @@ def _wait_for_line(stream, needle, timeout):
 @pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
 def test_signal_mid_run_keeps_a_partial_result(good, tmp_path, sig, code):
     out = _copy(good, tmp_path / "out")  # an older, completed result sits in the folder
-    proc = _start(["run", "paper-sim-sine", "--set", "duration=60", "--out", str(out), "--csv"])
-    head = _wait_for_line(proc.stderr, "simulating 60 [s]", timeout=120)
+    proc = _start(["run", "paper-sim-sine", "--set", "duration=200", "--out", str(out), "--csv"])
+    head = _wait_for_line(proc.stderr, "simulating 200 [s]", timeout=120)
     time.sleep(1.5)
     proc.send_signal(sig)
     t0 = time.monotonic()
@@ -219,7 +219,7 @@ def test_signal_mid_run_keeps_a_partial_result(good, tmp_path, sig, code):
     assert len(lines) == 2, lines  # the start line and the one interrupt line
     assert "interrupted" in lines[1] or "terminated" in lines[1]
     res = load_result(out)
-    assert res.status == "interrupted" and 0 < len(res) < 60000
+    assert res.status == "interrupted" and 0 < len(res) < 200000
     assert np.all(np.diff(res.t) > 0) and np.isfinite(res.q).all()
     assert json.loads((out / "metrics.json").read_text())["status"] == "interrupted"
     assert (out / "result.csv").is_file()  # the files asked for are written for the partial run too
@@ -306,18 +306,40 @@ def _compare_results(out, names):
     return {n: (load_result(out / n).status if (out / n / "result.npz").exists() else None) for n in names}
 
 
+def _wait_for_workers_in_their_runs(proc, workers: int = 2, cpu_s: float = 6.0, timeout: float = 120.0) -> None:
+    """Until each of the comparison's ``workers`` processes has used ``cpu_s`` of CPU time: past
+    its imports and kernel loading (about 2.5 s of CPU, however loaded the machine), so in its run.
+    CPU time, not a wall-clock sleep, so a machine busy with other work does not fool it."""
+    import psutil
+
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        busy = 0
+        for child in psutil.Process(proc.pid).children(recursive=True):
+            try:
+                t = child.cpu_times()
+                busy += (t.user + t.system) >= cpu_s
+            except psutil.NoSuchProcess:
+                pass
+        if busy >= workers:
+            return
+        assert proc.poll() is None, proc.stderr.read()
+        time.sleep(0.1)
+    raise AssertionError(f"the comparison's workers did not reach {cpu_s} s of CPU time in {timeout} s")
+
+
 def test_compare_stops_promptly_and_runs_no_more_controllers(tmp_path):
-    """Ctrl-C in a terminal reaches the whole process group. Runs of 300 s (20 s of computing each
-    on an idle machine): the two running at the interrupt save partial results, the two pending
-    never start, and the old table is gone."""
+    """Ctrl-C in a terminal reaches the whole process group. Runs of 600 s (about 30 s of computing
+    each on an idle machine, far past the interrupt): the two running at the interrupt save partial
+    results, the two pending never start, and the old table is gone."""
     out = tmp_path / "cmp"
     out.mkdir()
     (out / "metrics.json").write_text("{}")  # an earlier comparison's table
     names = ["pid", "bsmc", "fbsmc", "afbsmc"]
-    proc = _start(["compare", "paper-sim-sine", "--set", "duration=300", "--out", str(out), "--jobs", "2"],
+    proc = _start(["compare", "paper-sim-sine", "--set", "duration=600", "--out", str(out), "--jobs", "2"],
                   start_new_session=True)
     _wait_for_line(proc.stdout, "running", timeout=60)
-    time.sleep(8.0)  # the workers past loading their kernels (3–5 s on a loaded 2-core machine)
+    _wait_for_workers_in_their_runs(proc)
     os.killpg(proc.pid, signal.SIGINT)
     t0 = time.monotonic()
     _, err = proc.communicate(timeout=60)
@@ -336,10 +358,10 @@ def test_sigterm_to_compare_stops_its_workers(tmp_path):
 
     out = tmp_path / "cmp"
     names = ["pid", "bsmc", "afbsmc"]
-    proc = _start(["compare", "paper-sim-sine", "--set", "duration=120", "--out", str(out), "--jobs", "2",
+    proc = _start(["compare", "paper-sim-sine", "--set", "duration=600", "--out", str(out), "--jobs", "2",
                    "--controllers", ",".join(names)])
     _wait_for_line(proc.stdout, "running", timeout=60)
-    time.sleep(8.0)  # the workers past loading their kernels (3–5 s on a loaded 2-core machine)
+    _wait_for_workers_in_their_runs(proc)
     workers = psutil.Process(proc.pid).children(recursive=True)
     proc.send_signal(signal.SIGTERM)  # the parent only, as `kill` does
     _, err = proc.communicate(timeout=60)
