@@ -8,10 +8,13 @@ put in table order at the end):
 - ``ray``: :class:`ray.util.multiprocessing.Pool` on a Ray cluster (``address``: a running
   cluster's address, ``"auto"``, or None for a local one started here).
 
-In both, each worker runs :func:`init_worker` once: it loads (or compiles) the numba kernels by
-simulating a few samples of every controller, so runs after that pay no compilation. A run that
-diverges or raises is a row with its status and message. Ctrl-C (SIGINT) stops the pool, keeps
-every finished row (they are on disk as soon as they end) and writes the tables.
+The kernels are loaded (or compiled) once per process by :func:`warm_up`, which simulates a few
+samples of every controller, so runs after that pay no compilation. The local pool's workers are
+forked from this process after it has warmed up (:func:`start_method`), so they start with
+hydroarm imported and the kernels loaded and end without tearing the interpreter down; where a
+fork is not safe they are spawned and each warms up on its own, as every Ray worker does. A run
+that diverges or raises is a row with its status and message. Ctrl-C (SIGINT) stops the pool,
+keeps every finished row (they are on disk as soon as they end) and writes the tables.
 """
 
 from __future__ import annotations
@@ -38,10 +41,8 @@ COLUMNS = "columns.json"  # which table columns are parameters, which are metric
 
 # ---------------------------------------------------------------- worker side (picklable, top level)
 
-def init_worker(warm: list[tuple[str, dict]], ignore_sigint: bool = True) -> None:
-    """Once per worker: load the kernels by simulating a few samples of each (scenario, overrides)."""
-    if ignore_sigint:  # the parent decides what a Ctrl-C does; a worker just gets stopped
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
+def warm_up(warm: list[tuple[str, dict]]) -> None:
+    """Load the kernels by simulating a few samples of each (scenario, overrides)."""
     import dataclasses
 
     from hydroarm.errors import SimulationDiverged
@@ -56,6 +57,21 @@ def init_worker(warm: list[tuple[str, dict]], ignore_sigint: bool = True) -> Non
             simulate(short, progress=False)
         except SimulationDiverged:
             pass
+
+
+_STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+
+def init_worker(warm: list[tuple[str, dict]], ignore_sigint: bool = True) -> None:
+    """Once per worker: the signal handling of a worker, then :func:`warm_up` (a forked worker
+    gets ``warm = []``: it inherited the loaded kernels)."""
+    if ignore_sigint:  # the parent decides what a Ctrl-C does; a worker just gets stopped
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        # a forked worker inherits the parent's handlers; SIGTERM (how the parent stops it) must end it
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+        if hasattr(signal, "pthread_sigmask"):
+            signal.pthread_sigmask(signal.SIG_UNBLOCK, _STOP_SIGNALS)  # blocked while it was forked
+    warm_up(warm)
 
 
 def run_one(task: dict) -> dict:
@@ -199,9 +215,14 @@ class _Progress:
             return
         from tqdm import tqdm
 
-        self.bar = tqdm(total=total, initial=initial, desc=desc, unit="run", dynamic_ncols=True,
-                        file=sys.stderr if tty else _Lines(sys.stderr), mininterval=0.5 if tty else quiet_interval,
-                        maxinterval=quiet_interval if not tty else 10.0, ascii=not tty, smoothing=0.1)
+        class Bar(tqdm):
+            # no monitor thread (tqdm's default starts one): the local pool forks its workers only
+            # from a process without other Python threads; with miniters = 1 the bar needs none
+            monitor_interval = 0
+
+        self.bar = Bar(total=total, initial=initial, desc=desc, unit="run", dynamic_ncols=True,
+                       file=sys.stderr if tty else _Lines(sys.stderr), mininterval=0.5 if tty else quiet_interval,
+                       maxinterval=quiet_interval if not tty else 10.0, miniters=1, ascii=not tty, smoothing=0.1)
 
     def done(self, row: dict, label: str) -> None:
         if row["status"] != "completed":
@@ -233,18 +254,46 @@ class _Lines:
         self.stream.flush()
 
 
+def start_method() -> str:
+    """How the local pool starts its workers: ``"fork"`` when it is safe, else ``"spawn"``.
+
+    A forked worker begins as a copy of this process (hydroarm imported, the kernels loaded by
+    :func:`warm_up`), which saves each worker the seconds of imports and kernel loading a spawned
+    one repeats, and it ends with ``os._exit`` instead of tearing the interpreter down. A fork
+    copies only the thread that calls it, so it is used only on Linux (macOS system libraries are
+    not fork-safe) and only when no other Python thread is alive (one could hold a lock the copy
+    would then wait for forever: a live Ray driver, a Jupyter kernel, a leftover pool) and numba's
+    parallel thread pool was not started. The native threads an import leaves here are the BLAS
+    pools of numpy and scipy (OpenBLAS) and pyarrow's jemalloc thread, which stop and restart
+    around a fork through their ``pthread_atfork`` handlers."""
+    import multiprocessing as mp
+    import threading
+
+    if not sys.platform.startswith("linux") or "fork" not in mp.get_all_start_methods():
+        return "spawn"
+    if threading.active_count() > 1:
+        return "spawn"
+    parallel = sys.modules.get("numba.np.ufunc.parallel")
+    if parallel is not None and getattr(parallel, "_is_initialized", False):
+        return "spawn"
+    return "fork"
+
+
 def _local_results(tasks, jobs, warm, sink: Callable[[dict], None]) -> None:
     import multiprocessing as mp
+    import warnings
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
     from concurrent.futures.process import BrokenProcessPool
 
-    if jobs == 1:  # in this process: same code path as a worker, no pool
-        init_worker(warm, ignore_sigint=False)
+    method = "inline" if jobs == 1 else start_method()
+    if method != "spawn":  # this process loads the kernels once; forked workers inherit them
+        warm_up(warm)
+    if method == "inline":  # in this process: same code path as a worker, no pool
         for t in tasks:
             sink(run_one(t))
         return
-    pool = ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn"),
-                               initializer=init_worker, initargs=(warm,))
+    pool = ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context(method), initializer=init_worker,
+                               initargs=([] if method == "fork" else warm,))
     pending = set()
     it = iter(tasks)
     try:
@@ -255,6 +304,19 @@ def _local_results(tasks, jobs, warm, sink: Callable[[dict], None]) -> None:
                     return
                 pending.add(pool.submit(run_one, t))
 
+        if method == "fork":
+            # The first submit forks every worker. The stop signals wait until the workers have set
+            # their own handling (a worker must not run the parent's handler), then reach this process.
+            blocked = signal.pthread_sigmask(signal.SIG_BLOCK, _STOP_SIGNALS)
+            try:
+                with warnings.catch_warnings():
+                    # Python >= 3.12 warns at any fork while native threads exist; the ones here are
+                    # fork-aware (start_method)
+                    warnings.filterwarnings("ignore", message=r".*use of fork\(\) may lead to deadlocks",
+                                            category=DeprecationWarning)
+                    refill()
+            finally:
+                signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
         refill()
         while pending:
             finished, _ = wait(pending, return_when=FIRST_COMPLETED)
