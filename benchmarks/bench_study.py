@@ -1,21 +1,29 @@
 """Study throughput: the paper's 20 s sine case (AFBSMC) with different sensor seeds, run as a study.
 
 ``study.local.runs_per_min``: runs per minute on the local pool with 2 workers, pool start and
-each worker's kernel warm-up included (what a user waits for). ``study.local.speedup``: the wall
-time of the same runs with 1 worker (in this process, its kernel loading included as each worker's
-is) over 2 workers (target ≥ 1.8 on 2 cores). The runs use the studies' default integrator.
+the kernel warm-up included (what a user waits for). ``study.local.speedup``: the wall time of the
+same runs with 1 worker (in the study's own process) over 2 workers (target ≥ 1.8 on 2 cores).
+Each of these two timings runs in a fresh Python process and starts where ``hydroarm study run``
+starts running: the study loaded (hydroarm imported, its first case built), nothing simulated, so
+both pay the same kernel warm-up (on Linux the 2-worker pool forks its workers after this process
+has warmed up; elsewhere each spawned worker imports hydroarm and warms up on its own) and neither
+inherits the other's. The runs use the studies' default integrator.
 ``study.ray.overhead_pct``: Ray's ``ray.util.multiprocessing.Pool`` with 2 workers against the
 local pool with 2 workers on the same runs, in per cent of the local time (target ≤ 10 %); the
-local Ray cluster is started before the clock runs (a cluster is there before a study starts).
+local Ray cluster is started before the clock runs (a cluster is there before a study starts), and
+its workers, new processes, import hydroarm and warm up inside it.
 """
 
 from __future__ import annotations
 
+import json
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
 
-RUNS = 24  # 12 per worker: enough that each process's kernel loading (a few seconds) is a small part
+RUNS = 24  # 12 per worker: enough that the start (pool, kernel loading) is a small part
 
 STUDY = f"""
 name = "bench"
@@ -26,7 +34,32 @@ grid = {{ seed = {list(range(1, RUNS + 1))} }}
 """
 
 
-def _timed(study_path: Path, jobs: int, engine: str = "local") -> float:
+_CHILD = """
+import json, sys, tempfile, time
+from hydroarm.study import load_study, run_study
+study = load_study(sys.argv[1])
+with tempfile.TemporaryDirectory() as d:
+    t0 = time.perf_counter()
+    outcome = run_study(study, d, jobs=int(sys.argv[2]), progress=False)
+    wall = time.perf_counter() - t0
+print(json.dumps({"wall_s": wall, "statuses": [r["status"] for r in outcome.rows]}))
+"""
+
+
+def _check(statuses: list[str]) -> None:
+    assert len(statuses) == RUNS and all(s == "completed" for s in statuses), statuses
+
+
+def _timed_fresh(study_path: Path, jobs: int) -> float:
+    """The local engine's wall time in a new Python process (see the module's docstring)."""
+    proc = subprocess.run([sys.executable, "-c", _CHILD, str(study_path), str(jobs)], capture_output=True,
+                          text=True, check=True)
+    out = json.loads(proc.stdout.strip().splitlines()[-1])
+    _check(out["statuses"])
+    return out["wall_s"]
+
+
+def _timed(study_path: Path, jobs: int, engine: str) -> float:
     from hydroarm.study import load_study, run_study
 
     study = load_study(study_path)
@@ -34,7 +67,7 @@ def _timed(study_path: Path, jobs: int, engine: str = "local") -> float:
         t0 = time.perf_counter()
         outcome = run_study(study, d, jobs=jobs, engine=engine, progress=False)
         wall = time.perf_counter() - t0
-    assert all(r["status"] == "completed" for r in outcome.rows) and len(outcome.rows) == RUNS
+    _check([r["status"] for r in outcome.rows])
     return wall
 
 
@@ -42,8 +75,8 @@ def run() -> dict:
     with tempfile.TemporaryDirectory() as d:
         p = Path(d) / "bench.toml"
         p.write_text(STUDY)
-        t1 = _timed(p, 1)  # (first: this process then loads its kernels inside the timing, as a worker does)
-        t2 = _timed(p, 2)
+        t1 = _timed_fresh(p, 1)
+        t2 = _timed_fresh(p, 2)
         out = {"study.local.runs_per_min": RUNS / t2 * 60.0, "study.local.speedup": t1 / t2}
         try:
             import ray
