@@ -386,13 +386,9 @@ def run_study(study: Study, out: str | Path, jobs: int | None = None, engine: st
         jobs = os.cpu_count() or 1
     bar = _Progress(total, total - len(todo), study.name, progress)
     interrupted = False
-    ran = 0
     with log.open() as appender:
         def sink(row):
-            nonlocal ran
             appender.append(row)
-            done[row["run_id"]] = row
-            ran += 1
             bar.done(row, labels.get(row["run_id"], row["run_id"]))
 
         try:
@@ -407,6 +403,11 @@ def run_study(study: Study, out: str | Path, jobs: int | None = None, engine: st
             interrupted = True
         finally:
             bar.close()
+    # the table holds what is on disk: a Ctrl-C that lands while a row is being written (during its
+    # fsync, say) cannot leave a row in rows.jsonl that the table lacks
+    before = done
+    done = {k: r for k, r in log.read().items() if r.get("status") in DONE}
+    ran = len(done.keys() - before.keys())
     rows = table_rows(study, done)
     tables = write_tables(out, rows, FIRST_COLUMNS)
     (out / COLUMNS).write_text(json.dumps(column_kinds(study, rows), indent=1))

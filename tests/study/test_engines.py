@@ -251,3 +251,34 @@ grid = { "controller.gains.K2" = [[40.0, 40.0, 40.0], [-5.0, 40.0, 40.0], [30.0,
     assert "K2[0]" in outcome.rows[1]["message"] and "ParameterError" in outcome.rows[1]["message"]
     # an error is a finished row: not run again
     assert run_study(load_study(p), tmp_path / "out", jobs=1, progress=False).ran == 0
+
+
+def test_a_ctrl_c_while_a_row_is_written_leaves_the_row_in_the_table(tmp_path, monkeypatch):
+    """Ctrl-C right after a row reached rows.jsonl (during its fsync, say): the table still holds it."""
+    from hydroarm.study import table
+
+    p = tmp_path / "s.toml"
+    p.write_text("""
+name = "cut"
+scenarios = ["paper-sim-sine"]
+controllers = ["pid"]
+[set]
+duration = 0.05
+[[design]]
+grid = { seed = [1, 2, 3, 4, 5] }
+""")
+    real = table._Appender.append
+    written = []
+
+    def append_then_interrupt(self, row):
+        real(self, row)
+        written.append(row["run_id"])
+        if len(written) == 3:
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(table._Appender, "append", append_then_interrupt)
+    out = tmp_path / "out"
+    outcome = run_study(load_study(p), out, jobs=1, progress=False)
+    assert outcome.interrupted and outcome.ran == 3
+    assert [r["run_id"] for r in _rows_log(out)] == written
+    assert {r["run_id"] for r in load_table(out)} == set(written)
