@@ -279,21 +279,50 @@ def start_method() -> str:
     return "fork"
 
 
-def _local_results(tasks, jobs, warm, sink: Callable[[dict], None]) -> None:
+def _started() -> bool:
+    return True
+
+
+def local_pool(jobs: int, warm: list[tuple[str, dict]]):
+    """A ``ProcessPoolExecutor`` of ``jobs`` study workers, started: forked from this process
+    after it loaded the kernels (:func:`warm_up`) where :func:`start_method` finds that safe,
+    else spawned, each loading them in :func:`init_worker`. The studies' and the tuner's pools."""
     import multiprocessing as mp
     import warnings
-    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+    from concurrent.futures import ProcessPoolExecutor
+
+    method = start_method()
+    if method == "fork":  # this process loads the kernels once; the forked workers inherit them
+        warm_up(warm)
+    pool = ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context(method), initializer=init_worker,
+                               initargs=([] if method == "fork" else warm,))
+    if method == "fork":
+        # The first task forks every worker. The stop signals wait until the workers have set their
+        # own handling (a worker must not run the parent's handler), then reach this process.
+        blocked = signal.pthread_sigmask(signal.SIG_BLOCK, _STOP_SIGNALS)
+        try:
+            with warnings.catch_warnings():
+                # Python >= 3.12 warns at any fork while native threads exist; the ones here are
+                # fork-aware (start_method)
+                warnings.filterwarnings("ignore", message=r".*use of fork\(\) may lead to deadlocks",
+                                        category=DeprecationWarning)
+                first = pool.submit(_started)
+        finally:
+            signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
+        first.result()
+    return pool
+
+
+def _local_results(tasks, jobs, warm, sink: Callable[[dict], None]) -> None:
+    from concurrent.futures import FIRST_COMPLETED, wait
     from concurrent.futures.process import BrokenProcessPool
 
-    method = "inline" if jobs == 1 else start_method()
-    if method != "spawn":  # this process loads the kernels once; forked workers inherit them
+    if jobs == 1:  # in this process: same code path as a worker, no pool
         warm_up(warm)
-    if method == "inline":  # in this process: same code path as a worker, no pool
         for t in tasks:
             sink(run_one(t))
         return
-    pool = ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context(method), initializer=init_worker,
-                               initargs=([] if method == "fork" else warm,))
+    pool = local_pool(jobs, warm)
     pending = set()
     it = iter(tasks)
     try:
@@ -304,19 +333,6 @@ def _local_results(tasks, jobs, warm, sink: Callable[[dict], None]) -> None:
                     return
                 pending.add(pool.submit(run_one, t))
 
-        if method == "fork":
-            # The first submit forks every worker. The stop signals wait until the workers have set
-            # their own handling (a worker must not run the parent's handler), then reach this process.
-            blocked = signal.pthread_sigmask(signal.SIG_BLOCK, _STOP_SIGNALS)
-            try:
-                with warnings.catch_warnings():
-                    # Python >= 3.12 warns at any fork while native threads exist; the ones here are
-                    # fork-aware (start_method)
-                    warnings.filterwarnings("ignore", message=r".*use of fork\(\) may lead to deadlocks",
-                                            category=DeprecationWarning)
-                    refill()
-            finally:
-                signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
         refill()
         while pending:
             finished, _ = wait(pending, return_when=FIRST_COMPLETED)

@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from hydroarm.errors import HydroarmError
-from hydroarm.study.engine import init_worker, run_one
+from hydroarm.study.engine import init_worker, local_pool, run_one
 from hydroarm.study.spec import run_id
 from hydroarm.tune.spec import ENGINES, Objective, Tune
 
@@ -112,12 +112,8 @@ class Evaluator:
             self._pool = Pool(processes=jobs, initializer=init_worker, initargs=(warm, False))
         elif jobs == 1:
             init_worker(warm, ignore_sigint=False)
-        else:
-            import multiprocessing as mp
-            from concurrent.futures import ProcessPoolExecutor
-
-            self._pool = ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn"),
-                                             initializer=init_worker, initargs=(warm,))
+        else:  # forked from this process once it loaded the kernels, where that is safe
+            self._pool = local_pool(jobs, warm)
 
     def map(self, tasks: list[dict]) -> list[dict]:
         if self._pool is None:

@@ -88,7 +88,8 @@ def test_forked_and_spawned_workers_give_the_table_of_one_process(tmp_path, monk
         monkeypatch.undo()
         # forked: this process warmed up (both controllers) before the fork; spawned: the workers did
         assert parent_warm == ([2] if method == "fork" else [])
-        assert len({r["worker_pid"] for r in rows}) == 2
+        pids = {r["worker_pid"] for r in rows}  # (a worker that starts first may take all 8 short runs)
+        assert 1 <= len(pids) <= 2 and os.getpid() not in pids, (method, pids)
         tables[method] = _table(rows)
     for method, table in tables.items():
         assert len(table) == len(inline)
