@@ -23,7 +23,10 @@ import tempfile
 import time
 from pathlib import Path
 
-RUNS = 24  # 12 per worker: enough that the start (pool, kernel loading) is a small part
+# 48 per worker: a study's start (pool, kernel loading: a few seconds) is a small part of it, as in
+# the shipped robustness study (272 runs); with 24 runs of the compiled loop (~0.6 s each) it was a
+# third of the 2-worker time
+RUNS = 96
 
 STUDY = f"""
 name = "bench"
