@@ -66,12 +66,10 @@ def _stop_torque(depth, v, k, c, d0):
     return k * (depth - 0.5 * d0) + c * v
 
 
-@njit(cache=True)
-def evaluate(xs, u, prm, fric, spool, qs, vs, tau, dh):
-    """qs, vs ← xs's q, q̇; tau ← actuator torque minus viscous joint friction and end-stop torque;
-    dh ← dp (and dxs). ``fric`` (layout :data:`FRIC`, :func:`pack_fric`): joint friction
-    [N·m·s/rad], the stops [rad], stop stiffness [N·m/rad], damping [N·m·s/rad] and onset depth
-    [rad] (:func:`_stop_torque`; stiffness 0: no stops)."""
+@njit(cache=True, inline="always")
+def _joint_torques(xs, prm, fric, qs, vs, tau):
+    """qs, vs ← xs's q, q̇; tau ← actuator torque minus viscous joint friction and end-stop
+    torque (the torque part of :func:`evaluate`)."""
     for i in range(3):
         qs[i] = xs[i]
         vs[i] = xs[3 + i]
@@ -89,6 +87,16 @@ def evaluate(xs, u, prm, fric, spool, qs, vs, tau, dh):
                 tau[i] += _stop_torque(lo, -vs[i], k_stop, c_stop, d_stop)
             elif hi > 0.0:
                 tau[i] -= _stop_torque(hi, vs[i], k_stop, c_stop, d_stop)
+
+
+@njit(cache=True)
+def evaluate(xs, u, prm, fric, spool, qs, vs, tau, dh):
+    """qs, vs ← xs's q, q̇; tau ← actuator torque minus viscous joint friction and end-stop torque;
+    dh ← dp (and dxs). ``fric`` (layout :data:`FRIC`, :func:`pack_fric`): joint friction
+    [N·m·s/rad], the stops [rad], stop stiffness [N·m/rad], damping [N·m·s/rad] and onset depth
+    [rad] (:func:`_stop_torque`; stiffness 0: no stops)."""
+    _joint_torques(xs, prm, fric, qs, vs, tau)
+    p = xs[6:12]
     if spool:
         pressure_rates(qs, vs, p, xs[12:15], prm, dh[0:6])
         spool_rates(xs[12:18], u, prm, dh[6:12])
@@ -141,28 +149,44 @@ def rk4_steps(x, u, dt, n, prm, fric, spool, body):
 
 
 @njit(cache=True)
-def sample_terms(x, prm, fric, spool, body, nominal, nominal_prm, out):
-    """out (3, 3) ← rows: τ (actuator torque minus friction and end stops) [N·m], x3 = A1 P1 −
-    A2 P2 [N·m or N], and the true load torque of Eq. 2, d = M̂ q̈ + Ĉ q̇ + Ĝ − Ĵ_a x̂3 [N·m]
-    (q̈ from the plant ``body`` under τ; M̂, Ĉ, Ĝ from the ``nominal`` body, RNEA; Ĵ_a and
-    x̂3 = Â1 P1 − Â2 P2 from the nominal actuators ``nominal_prm``, the pressures the plant's)."""
-    qs = np.empty(3)
-    vs = np.empty(3)
-    tau = np.empty(3)
-    dh = np.empty(x.size - 6)
-    evaluate(x, np.zeros(3), prm, fric, spool, qs, vs, tau, dh)
-    qdd = np.empty(3)
-    forward_dynamics_ws(body, qs, vs, tau, qdd, np.zeros(N_WS))
-    y = np.empty(3)
-    ja = np.empty(3)
+def _terms_into(x, prm, fric, body, nominal, nominal_prm, out, qs, vs, tau, qdd, ws, y, ja, tau_nom):
+    """:func:`sample_terms` on caller-owned scratch (qs … tau_nom, each (3,) but ``ws``)."""
+    _joint_torques(x, prm, fric, qs, vs, tau)
+    forward_dynamics_ws(body, qs, vs, tau, qdd, ws)
     actuator_positions(qs, nominal_prm, y, ja)
-    tau_nom = np.empty(3)
     rnea(nominal, qs, vs, qdd, True, tau_nom)
     for i in range(3):
         x3 = force(x[6 + 2 * i], x[7 + 2 * i], prm, i * NA)
         out[0, i] = tau[i]
         out[1, i] = x3
         out[2, i] = tau_nom[i] - ja[i] * force(x[6 + 2 * i], x[7 + 2 * i], nominal_prm, i * NA)
+
+
+@njit(cache=True)
+def sample_terms(x, prm, fric, spool, body, nominal, nominal_prm, out):
+    """out (3, 3) ← rows: τ (actuator torque minus friction and end stops) [N·m], x3 = A1 P1 −
+    A2 P2 [N·m or N], and the true load torque of Eq. 2, d = M̂ q̈ + Ĉ q̇ + Ĝ − Ĵ_a x̂3 [N·m]
+    (q̈ from the plant ``body`` under τ; M̂, Ĉ, Ĝ from the ``nominal`` body, RNEA; Ĵ_a and
+    x̂3 = Â1 P1 − Â2 P2 from the nominal actuators ``nominal_prm``, the pressures the plant's).
+    None of them depends on the valve state, so ``spool`` does not matter."""
+    _terms_into(x, prm, fric, body, nominal, nominal_prm, out, np.empty(3), np.empty(3), np.empty(3),
+                np.empty(3), np.zeros(N_WS), np.empty(3), np.empty(3), np.empty(3))
+
+
+@njit(cache=True)
+def sample_terms_rows(states, prm, fric, body, nominal, nominal_prm, out):
+    """``out[k]`` (3, 3) = :func:`sample_terms` of ``states[k]`` for every row, in one pass on one
+    set of scratch arrays."""
+    qs = np.empty(3)
+    vs = np.empty(3)
+    tau = np.empty(3)
+    qdd = np.empty(3)
+    ws = np.zeros(N_WS)
+    y = np.empty(3)
+    ja = np.empty(3)
+    tau_nom = np.empty(3)
+    for k in range(states.shape[0]):
+        _terms_into(states[k], prm, fric, body, nominal, nominal_prm, out[k], qs, vs, tau, qdd, ws, y, ja, tau_nom)
 
 
 @njit(cache=True)

@@ -35,7 +35,7 @@ from hydroarm.control.interface import (
 )
 from hydroarm.errors import SimulationDiverged
 from hydroarm.sim import _rigid
-from hydroarm.sim._rk4 import sample_terms
+from hydroarm.sim._rk4 import sample_terms_rows
 from hydroarm.sim.result import LOOP_SERIES, SERIES
 
 __all__ = ["LOG_COLUMNS", "SIM_COLUMNS", "ControlStep", "Layout", "ee_positions", "plant_terms"]
@@ -194,11 +194,9 @@ def unchecked_reference(q_d: np.ndarray, qd_d: np.ndarray, qdd_d: np.ndarray) ->
     return r
 
 
-@njit(cache=True)
 def _terms_rows(states, prm, fric, body, nominal, nominal_prm, out):
     """``out[k]`` (3, 3) = :func:`hydroarm.sim._rk4.sample_terms` of ``states[k]`` (q, q̇, p)."""
-    for k in range(states.shape[0]):
-        sample_terms(states[k], prm, fric, False, body, nominal, nominal_prm, out[k])
+    sample_terms_rows(states, prm, fric, body, nominal, nominal_prm, out)
 
 
 def plant_terms(plant, nominal, states: np.ndarray, payload: np.ndarray) -> np.ndarray:
