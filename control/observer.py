@@ -119,9 +119,20 @@ def _inv3(A: np.ndarray) -> np.ndarray:
     return out
 
 
+@njit(cache=True, inline="always")
+def _mm3_into(A: np.ndarray, B: np.ndarray, out: np.ndarray) -> None:
+    """out ← A B of 3×3 matrices (out distinct from A and B)."""
+    for i in range(3):
+        a0, a1, a2 = A[i, 0], A[i, 1], A[i, 2]
+        for j in range(3):
+            out[i, j] = a0 * B[0, j] + a1 * B[1, j] + a2 * B[2, j]
+
+
 @njit(cache=True)
 def _expm3(A: np.ndarray) -> np.ndarray:
-    """exp(A) of a 3×3 matrix: scale to ‖A‖₁ ≤ 1/2, (6, 6) Padé, square back."""
+    """exp(A) of a 3×3 matrix: scale to ‖A‖₁ ≤ 1/2, (6, 6) Padé, square back. Entry by entry on
+    one scratch array (the same operations in the same order as the matrix expressions in the
+    comments, without their temporaries)."""
     norm = 0.0
     for j in range(3):
         s = abs(A[0, j]) + abs(A[1, j]) + abs(A[2, j])
@@ -130,18 +141,34 @@ def _expm3(A: np.ndarray) -> np.ndarray:
     squarings = 0
     if norm > 0.5:
         squarings = int(math.ceil(math.log2(norm / 0.5)))
-    B = A * (0.5 ** squarings)
     # (6, 6) Padé coefficients c_k = (12 − k)! 6! / (12! k! (6 − k)!)
     c0, c1, c2, c3, c4, c5, c6 = 1.0, 1.0 / 2.0, 5.0 / 44.0, 1.0 / 66.0, 1.0 / 792.0, 1.0 / 15840.0, 1.0 / 665280.0
-    eye = np.eye(3)
-    B2 = _mm3(B, B)
-    B4 = _mm3(B2, B2)
-    B6 = _mm3(B4, B2)
-    even = c0 * eye + c2 * B2 + c4 * B4 + c6 * B6
-    odd = _mm3(B, c1 * eye + c3 * B2 + c5 * B4)
-    E = _mm3(_inv3(even - odd), even + odd)
+    w = np.empty((7, 3, 3))
+    B, B2, B4, B6, even, P, E = w[0], w[1], w[2], w[3], w[4], w[5], w[6]
+    scale = 0.5 ** squarings
+    for i in range(3):
+        for j in range(3):
+            B[i, j] = A[i, j] * scale  # B = A 2^-s
+    _mm3_into(B, B, B2)
+    _mm3_into(B2, B2, B4)
+    _mm3_into(B4, B2, B6)
+    for i in range(3):
+        for j in range(3):
+            e = 1.0 if i == j else 0.0
+            even[i, j] = c0 * e + c2 * B2[i, j] + c4 * B4[i, j] + c6 * B6[i, j]  # c0 I + c2 B² + c4 B⁴ + c6 B⁶
+            P[i, j] = c1 * e + c3 * B2[i, j] + c5 * B4[i, j]  # c1 I + c3 B² + c5 B⁴
+    _mm3_into(B, P, B2)  # odd = B (c1 I + c3 B² + c5 B⁴), in B2
+    for i in range(3):
+        for j in range(3):
+            o = B2[i, j]
+            B4[i, j] = even[i, j] - o  # even − odd
+            B6[i, j] = even[i, j] + o  # even + odd
+    _mm3_into(_inv3(B4), B6, E)
     for _ in range(squarings):
-        E = _mm3(E, E)
+        _mm3_into(E, E, P)
+        for i in range(3):
+            for j in range(3):
+                E[i, j] = P[i, j]
     return E
 
 
@@ -150,7 +177,7 @@ def expm3(A) -> np.ndarray:
     A = np.ascontiguousarray(A, dtype=np.float64)
     if A.shape != (3, 3):
         raise ParameterError(f"expm3 needs a (3, 3) matrix, got shape {A.shape}")
-    return _expm3(A)
+    return _expm3(A).copy()
 
 
 @njit(cache=True)
@@ -178,18 +205,31 @@ def _relax(x, target, L, dt, exact):
 def _step_corrected(M0: np.ndarray, M1: np.ndarray, n0: np.ndarray, n1: np.ndarray, tau: np.ndarray,
                     qd0: np.ndarray, qd1: np.ndarray, d_hat: np.ndarray, alpha: float, dt: float,
                     exact: bool) -> None:
-    """One period of the corrected observer, in place on d_hat (module docstring)."""
-    if exact:
-        M = 0.5 * (M0 + M1)
-        n = 0.5 * (n0 + n1)
-    else:
-        M = M1
-        n = n1
-    L = _gain(M, alpha)
-    d_raw = _mv3(M, (qd1 - qd0) / dt) + n - tau
-    new = _relax(d_hat, d_raw, L, dt, exact)
+    """One period of the corrected observer, in place on d_hat (module docstring). Entry by entry
+    on one scratch array, in the order of the matrix expressions in the comments."""
+    w = np.empty((8, 3))
+    M, n, d_raw, A = w[0:3], w[3], w[4], w[5:8]
     for i in range(3):
-        d_hat[i] = new[i]
+        for j in range(3):
+            M[i, j] = 0.5 * (M0[i, j] + M1[i, j]) if exact else M1[i, j]  # M̄ or M_k
+        n[i] = 0.5 * (n0[i] + n1[i]) if exact else n1[i]
+    L = _gain(M, alpha)
+    v0, v1, v2 = (qd1[0] - qd0[0]) / dt, (qd1[1] - qd0[1]) / dt, (qd1[2] - qd0[2]) / dt
+    for i in range(3):
+        d_raw[i] = M[i, 0] * v0 + M[i, 1] * v1 + M[i, 2] * v2 + n[i] - tau[i]  # M Δq̇ / dt + n − τ
+    if not exact:
+        new = _relax(d_hat, d_raw, L, dt, exact)
+        for i in range(3):
+            d_hat[i] = new[i]
+        return
+    ndt = -dt
+    for i in range(3):
+        for j in range(3):
+            A[i, j] = ndt * L[i, j]
+    E = _expm3(A)
+    r0, r1, r2 = d_hat[0] - d_raw[0], d_hat[1] - d_raw[1], d_hat[2] - d_raw[2]
+    for i in range(3):
+        d_hat[i] = d_raw[i] + (E[i, 0] * r0 + E[i, 1] * r1 + E[i, 2] * r2)  # d̃ + exp(−L̄ dt) (d̂ − d̃)
 
 
 @njit(cache=True)
