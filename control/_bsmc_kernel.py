@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 from hydroarm.actuators import kernel as act
 from hydroarm.actuators.kernel import actuator_terms as actuator_terms
 from numba import njit
@@ -105,19 +104,13 @@ def bsmc_step(q, qd, p, q_d, qd_d, qdd_d, M, C, G, K1, eta, d_ff, gains, scal, p
     floor = scal[S_FLOOR]
     corrected = scal[S_CORRECTED] != 0.0
     first = state[X_FIRST, 0] != 0.0
-    # Eq. 17–18: errors, sliding variable and reference states
-    e = np.empty(3)
-    ed = np.empty(3)
-    s1 = np.empty(3)
-    x2s = np.empty(3)
-    x2sd = np.empty(3)
-    for i in range(3):
-        lam = gains[G_LAMBDA, i]
-        e[i] = q[i] - q_d[i]
-        ed[i] = qd[i] - qd_d[i]
-        s1[i] = ed[i] + lam * e[i]
-        x2s[i] = qd_d[i] - lam * e[i]
-        x2sd[i] = qdd_d[i] - lam * ed[i]
+    # Eq. 17–18: errors, sliding variable and reference states (tuples: no arrays to allocate)
+    e = (q[0] - q_d[0], q[1] - q_d[1], q[2] - q_d[2])
+    ed = (qd[0] - qd_d[0], qd[1] - qd_d[1], qd[2] - qd_d[2])
+    lam = (gains[G_LAMBDA, 0], gains[G_LAMBDA, 1], gains[G_LAMBDA, 2])
+    s1 = (ed[0] + lam[0] * e[0], ed[1] + lam[1] * e[1], ed[2] + lam[2] * e[2])
+    x2s = (qd_d[0] - lam[0] * e[0], qd_d[1] - lam[1] * e[1], qd_d[2] - lam[2] * e[2])
+    x2sd = (qdd_d[0] - lam[0] * ed[0], qdd_d[1] - lam[1] * ed[1], qdd_d[2] - lam[2] * ed[2])
     for i in range(3):
         # Eq. 21 (outer loop): τ_d = M ẋ2s + C x2s + G − K1 s1 − η sign(s1) − d_ff, x3d = τ_d / J_a
         acc = G[i] - K1[i] * s1[i] - eta[i] * _sat(s1[i], gains[G_PHI1, i]) - d_ff[i]
