@@ -89,13 +89,16 @@ class Layout:
     def block(self, name: str) -> slice:
         return self._blocks[name]
 
-    def series(self, rows: np.ndarray, n: int, names=None) -> dict[str, np.ndarray]:
-        """Copies of the named series (default all, in :data:`SERIES` order first) of rows [0, n)."""
+    def series(self, rows: np.ndarray, n: int, names=None, copy: bool = False) -> dict[str, np.ndarray]:
+        """The named series (default all, in :data:`SERIES` order first) of rows [0, n): views of
+        ``rows`` (no two share an element, so writing one changes no other), or copies with
+        ``copy``. A caller that goes on writing ``rows`` after this wants copies."""
         order = names if names is not None else [k for k in SERIES if k in self._at] + [
             k for k in self._at if k not in SERIES]
         out = {}
         for name in order:
-            out[name] = np.array(rows[:n, self._at[name]])
+            v = rows[:n, self._at[name]]
+            out[name] = np.array(v) if copy else v
         return out
 
 
