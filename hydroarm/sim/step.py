@@ -35,7 +35,7 @@ from hydroarm.control.interface import (
 )
 from hydroarm.errors import SimulationDiverged
 from hydroarm.sim import _rigid
-from hydroarm.sim._rk4 import sample_terms
+from hydroarm.sim._rk4 import sample_terms_rows
 from hydroarm.sim.result import LOOP_SERIES, SERIES
 
 __all__ = ["LOG_COLUMNS", "SIM_COLUMNS", "ControlStep", "Layout", "ee_positions", "plant_terms"]
@@ -89,13 +89,16 @@ class Layout:
     def block(self, name: str) -> slice:
         return self._blocks[name]
 
-    def series(self, rows: np.ndarray, n: int, names=None) -> dict[str, np.ndarray]:
-        """Copies of the named series (default all, in :data:`SERIES` order first) of rows [0, n)."""
+    def series(self, rows: np.ndarray, n: int, names=None, copy: bool = False) -> dict[str, np.ndarray]:
+        """The named series (default all, in :data:`SERIES` order first) of rows [0, n): views of
+        ``rows`` (no two share an element, so writing one changes no other), or copies with
+        ``copy``. A caller that goes on writing ``rows`` after this wants copies."""
         order = names if names is not None else [k for k in SERIES if k in self._at] + [
             k for k in self._at if k not in SERIES]
         out = {}
         for name in order:
-            out[name] = np.array(rows[:n, self._at[name]])
+            v = rows[:n, self._at[name]]
+            out[name] = np.array(v) if copy else v
         return out
 
 
@@ -194,11 +197,9 @@ def unchecked_reference(q_d: np.ndarray, qd_d: np.ndarray, qdd_d: np.ndarray) ->
     return r
 
 
-@njit(cache=True)
 def _terms_rows(states, prm, fric, body, nominal, nominal_prm, out):
     """``out[k]`` (3, 3) = :func:`hydroarm.sim._rk4.sample_terms` of ``states[k]`` (q, q̇, p)."""
-    for k in range(states.shape[0]):
-        sample_terms(states[k], prm, fric, False, body, nominal, nominal_prm, out[k])
+    sample_terms_rows(states, prm, fric, body, nominal, nominal_prm, out)
 
 
 def plant_terms(plant, nominal, states: np.ndarray, payload: np.ndarray) -> np.ndarray:
