@@ -5,7 +5,7 @@ STAMP  := $(VENV)/.installed
 ONLY   ?=
 OUT    ?= out
 
-.PHONY: setup test test-wallclock demo bench reproduce studies integration-docs urdf clean
+.PHONY: setup test test-long test-wallclock demo bench reproduce studies integration-docs urdf clean
 
 setup: $(STAMP)
 
@@ -18,6 +18,10 @@ $(STAMP): pyproject.toml
 test: $(STAMP)
 	$(VENV)/bin/ruff check .
 	$(PY) -m pytest -q
+
+# the end-to-end cases of 8-25 s each (signals through the CLI, figures, a Ray cluster); CI runs them too
+test-long: $(STAMP)
+	$(PY) -m pytest -q -m long
 
 # the tests that assert wall-clock budgets (left out of `make test`: a loaded machine fails them)
 test-wallclock: $(STAMP)

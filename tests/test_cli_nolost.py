@@ -158,6 +158,7 @@ def _fake_compare(tmp_path, names):
     return parent
 
 
+@pytest.mark.long
 def test_report_of_some_compare_results_keeps_the_compare_figures(tmp_path):
     parent = _fake_compare(tmp_path, ["pid", "bsmc", "afbsmc"])
     proc = cli("report", str(parent / "pid"), str(parent / "bsmc"))
@@ -172,6 +173,7 @@ def test_report_of_some_compare_results_keeps_the_compare_figures(tmp_path):
     assert (parent / "figures" / "joint_tracking.png").read_bytes()[:4] == b"\x89PNG"
 
 
+@pytest.mark.long
 def test_report_refuses_results_of_different_scenarios(tmp_path):
     a = save_run(tmp_path / "a", "paper-sim-sine")
     b = save_run(tmp_path / "b", "paper-sim-sawtooth")
@@ -203,6 +205,7 @@ def _wait_for_line(stream, needle, timeout):
     return lines
 
 
+@pytest.mark.long
 @pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
 def test_signal_mid_run_keeps_a_partial_result(good, tmp_path, sig, code):
     out = _copy(good, tmp_path / "out")  # an older, completed result sits in the folder
@@ -231,6 +234,7 @@ def test_signal_mid_run_keeps_a_partial_result(good, tmp_path, sig, code):
     assert (tmp_path / "p.html").stat().st_size > 10_000
 
 
+@pytest.mark.long
 def test_sigint_in_the_first_second_always_stops_the_run(good, tmp_path):
     """While the compiled kernels load (the first second or, on a loaded machine, the first few),
     Ctrl-C used to be dropped inside numba's ctypes callbacks and the run went on to exit 0.
@@ -328,6 +332,7 @@ def _wait_for_workers_in_their_runs(proc, workers: int = 2, cpu_s: float = 6.0, 
     raise AssertionError(f"the comparison's workers did not reach {cpu_s} s of CPU time in {timeout} s")
 
 
+@pytest.mark.long
 def test_compare_stops_promptly_and_runs_no_more_controllers(tmp_path):
     """Ctrl-C in a terminal reaches the whole process group. Runs of 600 s (about 30 s of computing
     each on an idle machine, far past the interrupt): the two running at the interrupt save partial
@@ -353,6 +358,7 @@ def test_compare_stops_promptly_and_runs_no_more_controllers(tmp_path):
     assert not (out / "metrics.json").exists()
 
 
+@pytest.mark.long
 def test_sigterm_to_compare_stops_its_workers(tmp_path):
     import psutil
 

@@ -49,6 +49,7 @@ def test_afbsmc_beats_bsmc_with_the_payload_schedule(scenario):
     assert runs["afbsmc"] < runs["bsmc"], {k: np.degrees(v) for k, v in runs.items()}
 
 
+@pytest.mark.long
 def test_compare_writes_figures_and_metrics(tmp_path, capsys):
     out = tmp_path / "cmp"
     assert main(["compare", "paper-sim-sine", "--set", "duration=6", "--out", str(out)]) == 0

@@ -7,6 +7,7 @@ import subprocess
 import time
 
 import numpy as np
+import pytest
 
 from hydroarm.sim import load_result
 
@@ -88,6 +89,7 @@ def _raw_count(out) -> int:
         return 0
 
 
+@pytest.mark.long
 def test_rig_recover_after_sigkill_gives_a_result_report_and_play_accept(tmp_path):
     """The loop and its log writer killed together (kill -9 of the process group: a power cut
     as far as the log knows); ``rig recover`` rebuilds the folder from its raw rows."""

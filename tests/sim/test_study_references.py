@@ -155,6 +155,7 @@ def test_out_of_limits_table_exits_2(tmp_path, capsys):
     assert by >= 10.0 - 1e-9
 
 
+@pytest.mark.long
 def test_run_and_compare_report_the_window(tmp_path, capsys):
     """--window in metrics.json (RMSE and max error recomputed here from result.npz) beside the
     whole run, in the printed line and in compare's Markdown table; meta.json has CPU time."""

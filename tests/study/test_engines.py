@@ -110,6 +110,7 @@ def test_grid_and_random_cases_are_paired_and_stable(tmp_path):
     assert {c.seed for c in study.cases if c.design == "lhs"} == {c["seed"] for c in lhs}
 
 
+@pytest.mark.long
 def test_jobs_1_jobs_2_and_ray_give_identical_tables(tmp_path, ray_cluster):
     p = write_study(tmp_path)
     outs = {}

@@ -203,6 +203,7 @@ def test_a_diverged_case_prunes_the_trial_and_runs_first_afterwards(tmp_path):
     assert (tmp_path / "out" / "best.toml").exists() is False  # no trial completed: no preset
 
 
+@pytest.mark.long
 def test_ray_pool_gives_the_local_history(tmp_path):
     ray = pytest.importorskip("ray", reason="Ray is in the test extra; this test needs it installed")
     ray.init(address="local", num_cpus=2, include_dashboard=False, _node_ip_address="127.0.0.1",
