@@ -19,7 +19,7 @@ test: $(STAMP)
 	$(VENV)/bin/ruff check .
 	$(PY) -m pytest -q
 
-# the end-to-end cases of 8-25 s each (signals through the CLI, figures, a Ray cluster); CI runs them too
+# the end-to-end cases of 5-25 s each (signals through the CLI, figures, rig processes, Ray); CI runs them too
 test-long: $(STAMP)
 	$(PY) -m pytest -q -m long
 

@@ -51,6 +51,7 @@ def test_custom_pd_in_the_simulator(capsys, monkeypatch):
     assert "with JointPD for 0.5 s: RMSE per joint" in out
 
 
+@pytest.mark.long
 def test_custom_pd_against_the_virtual_rig(capsys, monkeypatch, tmp_path):
     monkeypatch.chdir(ROOT)
     # (the deadline share is the loop's timing on a shared machine, not what this example shows)
@@ -117,6 +118,7 @@ def test_an_unimportable_module_is_one_line_exit_2(tmp_path):
     assert "cannot import module 'no_such_module'" in done.stderr
 
 
+@pytest.mark.long
 def test_hydroarm_compare_with_a_module_class_controller(tmp_path):
     done = _cli("compare", "paper-sim-sine", "--controllers", "pid,examples.custom_pd:JointPD", "--set",
                 "duration=0.2", "--jobs", "1", "--out", str(tmp_path / "cmp"), cwd=ROOT)

@@ -57,6 +57,7 @@ def test_run_writes_the_fitted_machine(short_log, tmp_path, capsys):
     assert "plant.hydraulics=" in capsys.readouterr().out
 
 
+@pytest.mark.long
 def test_identifies_from_a_rig_log(tmp_path, capsys):
     """A log in the rig's format (the in-process SimRig: encoder counts, 16-bit pressure ADC, one
     sample of latency, velocity by filtered difference) on a plant with joint 3's valve × 1.2."""

@@ -6,6 +6,8 @@ from __future__ import annotations
 import json
 import subprocess
 
+import pytest
+
 from hydroarm.rig import protocol as P
 from hydroarm.rig.loop import LoopReport
 from hydroarm.rig.runner import check_deadlines
@@ -56,6 +58,7 @@ def test_too_many_missed_deadlines_is_degraded(tmp_path):
     assert check_deadlines(simulated, 5.0).status == "completed"
 
 
+@pytest.mark.long
 def test_rig_run_past_the_threshold_exits_non_zero(tmp_path):
     """A threshold of 0 %: any missed deadline of this loaded machine's run makes it degraded;
     a run that missed none stays completed (both checked against the log)."""
@@ -79,6 +82,7 @@ def test_rig_run_past_the_threshold_exits_non_zero(tmp_path):
         assert r.returncode == 0 and log.status == "completed", r.stdout
 
 
+@pytest.mark.long
 def test_a_rig_gone_before_bye_is_not_safe(tmp_path):
     """The virtual rig killed mid-run: the BYE is refused ("connection refused"), so the summary
     must not confirm the safe state."""

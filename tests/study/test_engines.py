@@ -189,6 +189,7 @@ grid = { "plant.bulk_modulus_scale" = [0.7] }
 """
 
 
+@pytest.mark.long
 def test_resume_after_sigint_and_a_changed_case_reruns_alone(tmp_path):
     p = write_study(tmp_path, samples=20, extra=SINGLE)
     n = 2 * 30

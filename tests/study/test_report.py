@@ -73,6 +73,7 @@ def test_paired_wins_brute_force(rng):
             assert paired_wins(rows, a, b, "m") == (wa, wb, t)
 
 
+@pytest.mark.long
 def test_report_and_rerun_command(tmp_path, monkeypatch):
     p = tmp_path / "s.toml"
     p.write_text(STUDY)

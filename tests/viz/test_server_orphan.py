@@ -67,6 +67,7 @@ def test_floor_grid_lies_below_the_base(paper_arm):
     assert np.isclose(m[2, 3], -FLOOR_DROP) and FLOOR_DROP > 0.0
 
 
+@pytest.mark.long
 def test_sigterm_to_run_viz_closes_the_server_and_keeps_the_partial_run(tmp_path):
     from hydroarm.sim import load_result
 
