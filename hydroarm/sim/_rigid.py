@@ -237,6 +237,15 @@ def forward_dynamics(body, q, v, tau, qdd):
     forward_dynamics_ws(body, q, v, tau, qdd, np.zeros(N_WS))
 
 
+@njit(cache=True, inline="always")
+def _mass_matrix(body, Rs, col, f, M):
+    """M (3, 3) column by column (:func:`_mass_column`) at the rotations ``Rs`` an RNEA pass left."""
+    for j in range(3):
+        _mass_column(body, j, Rs, col, f)
+        for r in range(3):
+            M[r, j] = col[r]
+
+
 @njit(cache=True)
 def forward_dynamics_ws(body, q, v, tau, qdd, ws):
     """:func:`forward_dynamics` with its scratch memory ``ws`` (:func:`workspace`) passed in."""
@@ -248,10 +257,7 @@ def forward_dynamics_ws(body, q, v, tau, qdd, ws):
     zero = ws[WS_ZERO:WS_ZERO + 3]
     zero[:] = 0.0
     _rnea(body, q, v, zero, True, nle, Rs, f)  # also leaves the rotations of q in Rs
-    for j in range(3):
-        _mass_column(body, j, Rs, col, f)
-        for r in range(3):
-            M[r, j] = col[r]
+    _mass_matrix(body, Rs, col, f, M)
     b0, b1, b2 = tau[0] - nle[0], tau[1] - nle[1], tau[2] - nle[2]
     # symmetric positive definite 3×3: Cholesky
     a00 = M[0, 0]
@@ -289,10 +295,7 @@ def mass_coriolis_gravity(body, q, v, M, C, G, ws):
     w = ws[WS_NLE:WS_NLE + 3]
     zero[:] = 0.0
     _rnea(body, q, zero, zero, True, G, Rs, f)  # also leaves the rotations of q in Rs
-    for j in range(3):
-        _mass_column(body, j, Rs, col, f)
-        for r in range(3):
-            M[r, j] = col[r]
+    _mass_matrix(body, Rs, col, f, M)
     for j in range(3):
         for r in range(3):
             w[r] = v[r]
