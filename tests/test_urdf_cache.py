@@ -83,4 +83,5 @@ def test_a_later_process_does_not_import_yourdfpy(tmp_path):
         assert r.returncode == 0, r.stderr
     first, second = (r.stdout.split() for r in runs)
     assert first[0] == "True" and second[0] == "False"  # parsed and validated once, then read from the cache
-    assert first[1:] == second[1:] == ["3", first[2]]
+    assert first[1] == second[1] == "3" and float(first[2]) > 0.0
+    assert second[2] == first[2]  # the same arm (total mass) from the cached structure
