@@ -8,15 +8,22 @@ starts running: the study loaded (hydroarm imported, its first case built), noth
 both pay the same kernel warm-up (on Linux the 2-worker pool forks its workers after this process
 has warmed up; elsewhere each spawned worker imports hydroarm and warms up on its own) and neither
 inherits the other's. The runs use the studies' default integrator.
-``study.ray.overhead_pct``: Ray's ``ray.util.multiprocessing.Pool`` with 2 workers against the
+``study.ray.overhead_pct``: the Ray engine (one Ray task per run, 2 in flight) against the
 local pool with 2 workers on the same runs, in per cent of the local time (target ≤ 10 %); the
 local Ray cluster is started before the clock runs (a cluster is there before a study starts), and
 its workers, new processes, import hydroarm and warm up inside it.
+
+The VM this project runs on changes speed by up to 1.7x within seconds, so one timing of each
+says more about the moment than about the engines. The three timings run in ``ROUNDS`` rounds,
+one after the other in each round, and each figure is taken from the best (shortest) time of
+each engine over the rounds, as ``timeit`` does: the least disturbed measurement of each. Every
+round's times go to stderr.
 """
 
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 import tempfile
@@ -27,6 +34,7 @@ from pathlib import Path
 # the shipped robustness study (272 runs); with 24 runs of the compiled loop (~0.6 s each) it was a
 # third of the 2-worker time
 RUNS = 96
+ROUNDS = 2
 
 STUDY = f"""
 name = "bench"
@@ -78,18 +86,25 @@ def run() -> dict:
     with tempfile.TemporaryDirectory() as d:
         p = Path(d) / "bench.toml"
         p.write_text(STUDY)
-        t1 = _timed_fresh(p, 1)
-        t2 = _timed_fresh(p, 2)
-        out = {"study.local.runs_per_min": RUNS / t2 * 60.0, "study.local.speedup": t1 / t2}
         try:
             import ray
         except ImportError:
-            return out
-        ray.init(address="local", num_cpus=2, include_dashboard=False, log_to_driver=False,
-                 object_store_memory=80 * 1024 * 1024)
-        try:
-            t_ray = _timed(p, 2, engine="ray")
-        finally:
-            ray.shutdown()
-        out["study.ray.overhead_pct"] = (t_ray - t2) / t2 * 100.0
+            ray = None
+        t1, t2, t_ray = [], [], []
+        for k in range(ROUNDS):
+            t2.append(_timed_fresh(p, 2))
+            if ray is not None:
+                ray.init(address="local", num_cpus=2, include_dashboard=False, log_to_driver=False,
+                         object_store_memory=80 * 1024 * 1024)
+                try:
+                    t_ray.append(_timed(p, 2, engine="ray"))
+                finally:
+                    ray.shutdown()
+            t1.append(_timed_fresh(p, 1))
+            print(f"# study round {k + 1}: 1 worker {t1[-1]:.1f} s, 2 workers {t2[-1]:.1f} s"
+                  + (f", Ray 2 workers {t_ray[-1]:.1f} s" if t_ray else "") + f"; load average "
+                  f"{os.getloadavg()[0]:.2f}", file=sys.stderr, flush=True)
+        out = {"study.local.runs_per_min": RUNS / min(t2) * 60.0, "study.local.speedup": min(t1) / min(t2)}
+        if t_ray:
+            out["study.ray.overhead_pct"] = (min(t_ray) - min(t2)) / min(t2) * 100.0
         return out

@@ -37,7 +37,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 __all__ = ["PACING_MODES", "Pacer", "Pacing", "PacingState", "engage_pacing", "realtime_priority",
-           "reduce_timer_slack", "timing_summary"]
+           "reduce_timer_slack", "rt_throttling", "timing_summary"]
 
 PACING_MODES = ("sleep", "hybrid", "spin")
 
@@ -244,6 +244,22 @@ class PacingState:
         return "; ".join([head, *self.notes])
 
 
+def rt_throttling(sysctl: str = "/proc/sys/kernel") -> str | None:
+    """Linux's real-time throttling in words (``"sched_rt_runtime_us = 950000 of 1000000"``), or
+    None when it is off (``-1``) or not known: a SCHED_FIFO thread that never sleeps is stopped
+    for the rest of each ``sched_rt_period_us`` once it has run ``sched_rt_runtime_us`` of it."""
+    try:
+        with open(os.path.join(sysctl, "sched_rt_runtime_us")) as f:
+            runtime = int(f.read())
+        with open(os.path.join(sysctl, "sched_rt_period_us")) as f:
+            period = int(f.read())
+    except (OSError, ValueError):
+        return None
+    if runtime < 0 or runtime >= period:
+        return None
+    return f"sched_rt_runtime_us = {runtime} of {period}"
+
+
 def _current_sched():
     try:
         return os.sched_getscheduler(0), os.sched_getparam(0).sched_priority
@@ -287,6 +303,11 @@ def engage_pacing(pacing: Pacing, rt_priority: int | None = None) -> PacingState
             st.scheduler = got
         else:
             st.notes.append(got.replace("normal (", "").rstrip(")"))
+        if st._sched is not None and st.mode == "spin" and pacing.yield_s == 0.0:
+            throttle = rt_throttling()
+            if throttle is not None:
+                st.notes.append(f"SCHED_FIFO without a yield (pacing.yield_us = 0) under real-time throttling "
+                                f"({throttle}): the loop loses one block of ~50 [ms] a second")
     if st.mode == "spin" and pacing.lock_memory:
         why = _lock_memory()
         if why is None:

@@ -5,14 +5,17 @@ put in table order at the end):
 
 - ``local`` (default): a process pool (:class:`concurrent.futures.ProcessPoolExecutor`) of
   ``jobs`` workers, all cores by default;
-- ``ray``: :class:`ray.util.multiprocessing.Pool` on a Ray cluster (``address``: a running
-  cluster's address, ``"auto"``, or None for a local one started here).
+- ``ray``: one Ray task per run on a Ray cluster (``address``: a running cluster's address,
+  ``"auto"``, or None for a local one started here), ``jobs`` of them in flight (the cluster's
+  CPUs by default), each new one submitted as one ends so that no worker waits while runs are
+  left.
 
 The kernels are loaded (or compiled) once per process by :func:`warm_up`, which simulates a few
 samples of every controller, so runs after that pay no compilation. The local pool's workers are
 forked from this process after it has warmed up (:func:`start_method`), so they start with
 hydroarm imported and the kernels loaded and end without tearing the interpreter down; where a
-fork is not safe they are spawned and each warms up on its own, as every Ray worker does. A run
+fork is not safe they are spawned and each warms up on its own, as every Ray worker does in its
+first task (:func:`run_one_warm`). A run
 that diverges or raises is a row with its status and message. Ctrl-C (SIGINT) stops the pool,
 keeps every finished row (they are on disk as soon as they end) and writes the tables.
 """
@@ -32,7 +35,7 @@ from hydroarm.errors import HydroarmError
 from hydroarm.study.spec import Study, run_id
 from hydroarm.study.table import DONE, RowLog, flatten_metrics, write_tables
 
-__all__ = ["ENGINES", "StudyOutcome", "run_study"]
+__all__ = ["ENGINES", "StudyOutcome", "connect_ray", "ray_rows", "run_study"]
 
 ENGINES = ("local", "ray")
 RUNS = "runs"  # folder of kept result folders
@@ -356,27 +359,78 @@ def _local_results(tasks, jobs, warm, sink: Callable[[dict], None]) -> None:
     pool.shutdown(wait=True)
 
 
-def _ray_results(tasks, jobs, warm, address, sink: Callable[[dict], None]) -> None:
+_WARMED: list = []  # the warm lists this process has run (a Ray worker runs many tasks)
+
+
+def run_one_warm(task: dict, warm: list[tuple[str, dict]]) -> dict:
+    """:func:`run_one` in a Ray worker: the first task of each worker process loads the kernels
+    (:func:`warm_up`, outside the run's own timing), later ones find them loaded."""
+    if warm not in _WARMED:
+        init_worker(warm, False)  # Ray handles a worker's signals
+        _WARMED.append(warm)
+    return run_one(task)
+
+
+def ray_rows(tasks: list[dict], jobs: int, warm: list[tuple[str, dict]]):
+    """Yield ``(i, row)`` for ``tasks[i]`` as its run ends, each run a Ray task on the cluster
+    this process is connected to: at most ``jobs`` in flight, the next submitted as soon as one
+    ends, so Ray's scheduler gives it to whichever worker is free. Closing the generator (or an
+    interrupt while it waits) cancels the runs in progress. The studies' and the tuner's Ray path."""
+    import ray
+
+    remote = ray.remote(num_cpus=1, max_retries=0)(run_one_warm)
+    warm_ref = ray.put(warm)
+    pending: dict = {}
+    todo = iter(enumerate(tasks))
+
+    def submit() -> None:
+        nxt = next(todo, None)
+        if nxt is not None:
+            pending[remote.remote(nxt[1], warm_ref)] = nxt[0]
+
+    try:
+        for _ in range(jobs):
+            submit()
+        while pending:
+            ready, _ = ray.wait(list(pending), num_returns=1)
+            for ref in ready:
+                i = pending.pop(ref)
+                submit()
+                yield i, ray.get(ref)
+    finally:
+        for ref in pending:  # an interrupt or an error: stop the runs in progress
+            ray.cancel(ref, force=True)
+
+
+def connect_ray(address: str | None) -> bool:
+    """Connect to the Ray cluster at ``address`` (None: start a local one) unless this process
+    already is; returns whether it connected here (then it should ``ray.shutdown()`` at the end)."""
     try:
         import ray
-        from ray.util.multiprocessing import Pool
     except ImportError:
         raise HydroarmError("--engine ray needs Ray: pip install 'hydroarm[cluster]'") from None
-    started = False
-    if not ray.is_initialized():
-        ray.init(address=address, include_dashboard=False, log_to_driver=False)
-        started = True
+    if ray.is_initialized():
+        return False
+    ray.init(address=address, include_dashboard=False, log_to_driver=False)
+    return True
+
+
+def _ray_results(tasks, jobs, warm, address, sink: Callable[[dict], None]) -> None:
+    import contextlib
+
+    started = connect_ray(address)
     try:
+        import ray
+
         if jobs is None:
             jobs = max(1, int(ray.cluster_resources().get("CPU", 1)))
-        pool = Pool(processes=jobs, initializer=init_worker, initargs=(warm, False))
-        try:
-            for row in pool.imap_unordered(run_one, tasks, chunksize=1):
+        with contextlib.closing(ray_rows(tasks, jobs, warm)) as rows:
+            for _, row in rows:
                 sink(row)
-        finally:
-            pool.terminate()
     finally:
         if started:
+            import ray
+
             ray.shutdown()
 
 

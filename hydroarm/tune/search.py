@@ -2,8 +2,8 @@
 
 Each trial runs the study's cases with the trial's gains through the study engine's worker
 (:func:`hydroarm.study.engine.run_one`, after :func:`~hydroarm.study.engine.init_worker`) on a
-pool that lives for the whole search: in this process (``jobs = 1``), a local process pool, or a
-Ray pool. Cases run hardest first (by past trials: divergences, then the metric relative to each
+pool that lives for the whole search: in this process (``jobs = 1``), a local process pool, or
+Ray tasks on a cluster (:func:`hydroarm.study.engine.ray_rows`). Cases run hardest first (by past trials: divergences, then the metric relative to each
 trial's worst), ``jobs`` at a time; the results are read in that order and the trial stops at the
 first diverged case (``objective.prune``) or, for the worst-case statistic, as soon as its worst
 case so far is above the best objective found (``objective.bound_prune``: it cannot win). Runs
@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from hydroarm.errors import HydroarmError
-from hydroarm.study.engine import init_worker, local_pool, run_one
+from hydroarm.study.engine import connect_ray, init_worker, local_pool, ray_rows, run_one
 from hydroarm.study.spec import run_id
 from hydroarm.tune.spec import ENGINES, Objective, Tune
 
@@ -92,7 +92,8 @@ def objective_value(scores: list[dict], obj: Objective) -> dict:
 # ---------------------------------------------------------------- the pool around the study engine's worker
 
 class Evaluator:
-    """Runs study tasks (dicts for :func:`run_one`) on a pool that lives as long as this object."""
+    """Runs study tasks (dicts for :func:`run_one`) on a pool (or a Ray connection) that lives as
+    long as this object."""
 
     def __init__(self, warm: list[tuple[str, dict]], jobs: int, engine: str = "local", address: str | None = None):
         if engine not in ENGINES:
@@ -100,26 +101,25 @@ class Evaluator:
         if jobs < 1:
             raise HydroarmError(f"--jobs: must be >= 1, got {jobs}")
         self.jobs, self.engine, self._pool, self._ray_started = jobs, engine, None, False
+        self._warm = warm
         if engine == "ray":
-            try:
-                import ray
-                from ray.util.multiprocessing import Pool
-            except ImportError:
-                raise HydroarmError("--engine ray needs Ray: pip install 'hydroarm[cluster]'") from None
-            if not ray.is_initialized():
-                ray.init(address=address, include_dashboard=False, log_to_driver=False)
-                self._ray_started = True
-            self._pool = Pool(processes=jobs, initializer=init_worker, initargs=(warm, False))
+            self._ray_started = connect_ray(address)
         elif jobs == 1:
             init_worker(warm, ignore_sigint=False)
         else:  # forked from this process once it loaded the kernels, where that is safe
             self._pool = local_pool(jobs, warm)
 
     def map(self, tasks: list[dict]) -> list[dict]:
+        if self.engine == "ray":
+            import contextlib
+
+            rows: list = [None] * len(tasks)
+            with contextlib.closing(ray_rows(tasks, self.jobs, self._warm)) as done:
+                for i, row in done:
+                    rows[i] = row
+            return rows
         if self._pool is None:
             return [run_one(t) for t in tasks]
-        if self.engine == "ray":
-            return list(self._pool.map(run_one, tasks, chunksize=1))
         from concurrent.futures.process import BrokenProcessPool
 
         try:
@@ -129,22 +129,22 @@ class Evaluator:
                                 "run the tune again to resume") from None
 
     def close(self, now: bool = False) -> None:
-        if self._pool is None:
-            return
         if self.engine == "ray":
-            self._pool.terminate()
             if self._ray_started:
                 import ray
 
                 ray.shutdown()
-        else:
-            procs = list(getattr(self._pool, "_processes", {}).values())
-            self._pool.shutdown(wait=not now, cancel_futures=True)
-            if now:
-                for p in procs:
-                    p.terminate()
-                for p in procs:
-                    p.join(5)
+                self._ray_started = False
+            return
+        if self._pool is None:
+            return
+        procs = list(getattr(self._pool, "_processes", {}).values())
+        self._pool.shutdown(wait=not now, cancel_futures=True)
+        if now:
+            for p in procs:
+                p.terminate()
+            for p in procs:
+                p.join(5)
         self._pool = None
 
 

@@ -97,3 +97,36 @@ def test_pacing_from_the_rig_file_in_si_units():
                               ({"udp.read_margin_ms": 500.0}, r"udp.read_margin_ms: must be <= 100 \[ms\], got 500")]:
         with pytest.raises(Exception, match=message):
             load_rig_config("virtual", override)
+
+
+def test_rt_throttling_is_read_from_the_kernel_settings(tmp_path):
+    from hydroarm.rig.timing import rt_throttling
+
+    (tmp_path / "sched_rt_period_us").write_text("1000000\n")
+    (tmp_path / "sched_rt_runtime_us").write_text("950000\n")
+    assert rt_throttling(str(tmp_path)) == "sched_rt_runtime_us = 950000 of 1000000"
+    (tmp_path / "sched_rt_runtime_us").write_text("-1\n")  # throttling off
+    assert rt_throttling(str(tmp_path)) is None
+    (tmp_path / "sched_rt_runtime_us").write_text("1000000\n")  # the whole period: never throttled
+    assert rt_throttling(str(tmp_path)) is None
+    assert rt_throttling(str(tmp_path / "missing")) is None
+
+
+@needs_affinity
+def test_spin_without_a_yield_under_fifo_says_what_throttling_costs():
+    from hydroarm.rig.timing import Pacing, engage_pacing, rt_throttling
+
+    if len(_affinity()) < 2:
+        pytest.skip("needs two usable CPUs")
+    st = engage_pacing(Pacing("spin", yield_s=0.0, rt_priority=10, lock_memory=False))
+    try:
+        fifo = st.scheduler.startswith("SCHED_FIFO")
+        warned = any("loses one block of ~50 [ms] a second" in n for n in st.notes)
+        assert warned == (fifo and rt_throttling() is not None)
+    finally:
+        st.restore()
+    st = engage_pacing(Pacing("spin", yield_s=5e-5, rt_priority=10, lock_memory=False))
+    try:
+        assert not any("loses one block" in n for n in st.notes)  # a yield each period: no block lost
+    finally:
+        st.restore()

@@ -89,6 +89,27 @@ def ray_cluster():
         ray.shutdown()
 
 
+@pytest.mark.long
+def test_ray_gives_each_run_to_a_free_worker(ray_cluster):
+    """One long run and many short ones on two workers: the worker busy with the long run must
+    not be handed a share of the short ones meanwhile (a round-robin dispatch would give it half)."""
+    from hydroarm.study.engine import ray_rows
+
+    def task(i, duration):
+        return {"run_id": f"r{i}", "scenario": "paper-sim-sine", "keep": "none", "keep_dir": None,
+                "overrides": {"controller.name": "bsmc", "duration": duration, "integrator.method": "rk4"}}
+
+    tasks = [task(0, 12.0)] + [task(i, 0.02) for i in range(1, 17)]
+    warm = [("paper-sim-sine", {"controller.name": "bsmc"})]
+    rows = dict(ray_rows(tasks, 2, warm))
+    assert sorted(rows) == list(range(17)) and all(r["status"] == "completed" for r in rows.values())
+    long_pid = rows[0]["worker_pid"]
+    shorts_there = sum(rows[i]["worker_pid"] == long_pid for i in range(1, 17))
+    # at most the short run queued before the long one began and one after it ended
+    assert shorts_there <= 2, [(i, r["worker_pid"], round(r["wall_s"], 2)) for i, r in sorted(rows.items())]
+    assert rows[0]["wall_s"] > sum(rows[i]["wall_s"] for i in range(1, 17))  # the premise: it is long
+
+
 def test_grid_and_random_cases_are_paired_and_stable(tmp_path):
     p = write_study(tmp_path)
     study = load_study(p)
@@ -128,7 +149,7 @@ def test_jobs_1_jobs_2_and_ray_give_identical_tables(tmp_path, ray_cluster):
     assert_same_tables(metric_table(outs["j1"]), metric_table(outs["ray"]))
     # the runs really were spread over two worker processes
     assert len({r["worker_pid"] for r in outs["j2"]}) == 2
-    assert len({r["worker_pid"] for r in outs["ray"]}) == 2
+    assert len({r["worker_pid"] for r in outs["ray"]}) >= 2
     # the CSV says the same as the Parquet file
     import csv
 
