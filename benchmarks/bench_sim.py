@@ -3,7 +3,8 @@
 ``sim.paper-sim-sine.wall_s`` is the wall time of ``simulate`` (best of 2 runs, after one short
 warm-up run that loads numba's cache); ``sim.plant.step_us`` the cost of one RK4 plant step.
 ``sim.paper-sim-sine-adaptive.wall_s`` is the same run with the study default error-controlled
-integrator (hydroarm.sim.plant.DEFAULT_STUDY_INTEGRATOR) at its default tolerances, and
+integrator (hydroarm.sim.plant.DEFAULT_STUDY_INTEGRATOR) at its default tolerances (best of 5:
+a run takes half a second, and this VM's speed changes by up to 1.7x within seconds), and
 ``sim.plant.rhs_evals_per_s_sim.<integrator>`` the right-hand-side evaluations per simulated
 second of each integrator on that run (from the run's meta.json integration figures).
 
@@ -80,7 +81,7 @@ def run() -> dict:
     out["sim.plant.rhs_evals_per_s_sim.rk4"] = res.meta["integration"]["rhs_evals"] / sc.duration
     for method in ("dopri5", DEFAULT_STUDY_INTEGRATOR):
         sca = load_scenario("paper-sim-sine", overrides={"integrator.method": method})
-        wall, res = _best_of(sca, 2 if method == DEFAULT_STUDY_INTEGRATOR else 1)
+        wall, res = _best_of(sca, 5 if method == DEFAULT_STUDY_INTEGRATOR else 1)
         if method == DEFAULT_STUDY_INTEGRATOR:
             out["sim.paper-sim-sine-adaptive.wall_s"] = wall
         out[f"sim.plant.rhs_evals_per_s_sim.{method}"] = res.meta["integration"]["rhs_evals"] / sc.duration

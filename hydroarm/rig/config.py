@@ -252,10 +252,14 @@ class PacingSection:
     cpu: int = field(-1, ge=-1, le=4095, doc="spin: the CPU the loop is pinned to (-1: the last one it may use)")
     rt_priority: int = field(50, ge=0, le=99, doc="spin: SCHED_FIFO priority where allowed (0: normal scheduler)")
     lock_memory: bool = field(True, doc="spin: lock the process's memory (mlockall) where allowed")
+    rehearse_us: float = field(0.0, ge=0.0, le=5000.0, unit="us",
+                               doc="spin, hybrid: rehearse the compiled control step this long before each deadline, "
+                                   "on a copy of its state, so the step finds its caches warm (0: off)")
 
     def to_pacing(self) -> Pacing:
         return Pacing(self.mode, spin_s=self.spin_ms * 1e-3, yield_s=self.yield_us * 1e-6, cpu=self.cpu,
-                      rt_priority=self.rt_priority, lock_memory=self.lock_memory)
+                      rt_priority=self.rt_priority, lock_memory=self.lock_memory,
+                      rehearse_s=self.rehearse_us * 1e-6)
 
 
 @dataclass(frozen=True)

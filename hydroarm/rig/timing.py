@@ -95,8 +95,13 @@ class Pacer:
     def deadline(self, k: int) -> float:
         return self.t0 + k * self.period
 
-    def wait(self, k: int) -> float:
-        """Return at deadline k (at once if it is past); returns the wake time [s]."""
+    def wait(self, k: int, before=None, lead: float = 0.0) -> float:
+        """Return at deadline k (at once if it is past); returns the wake time [s].
+
+        ``before``: a function called once, ``lead`` [s] before the deadline, inside the spin (after
+        the yield), when the wait reaches that point in time; the spin then goes on to the
+        deadline. The loop rehearses its control step there, so that the step after the deadline
+        finds its code and data in the caches."""
         target = self.t0 + k * self.period
         now = time.perf_counter()
         ahead = target - now - self.spin_s
@@ -104,6 +109,13 @@ class Pacer:
             time.sleep(ahead)
         elif self.yield_s > 0.0 and target - now > self.yield_s + self._YIELD_GUARD_S:
             time.sleep(self.yield_s)
+        if before is not None:
+            t_before = target - lead
+            now = time.perf_counter()
+            if now < t_before:
+                while now < t_before:
+                    now = time.perf_counter()
+                before()
         now = time.perf_counter()
         while now < target:
             now = time.perf_counter()
@@ -121,7 +133,9 @@ class Pacing:
     the hybrid mode's spin before each deadline [s]; ``yield_s`` the spin mode's slice given back
     each period [s]; ``cpu`` the CPU the spin mode pins the loop to (-1: the last one this process
     may use); ``rt_priority`` the spin mode's SCHED_FIFO priority (0: the normal scheduler);
-    ``lock_memory``: the spin mode locks the process's memory (no page faults in the loop)."""
+    ``lock_memory``: the spin mode locks the process's memory (no page faults in the loop);
+    ``rehearse_s``: how long before each deadline the loop rehearses its control step inside the
+    wait (0: never; :meth:`Pacer.wait`, :func:`hydroarm.rig.run_loop`)."""
 
     mode: str = "hybrid"
     spin_s: float = 2e-4
@@ -129,13 +143,14 @@ class Pacing:
     cpu: int = -1
     rt_priority: int = 0
     lock_memory: bool = True
+    rehearse_s: float = 0.0
 
     def __post_init__(self) -> None:
         from hydroarm.errors import ParameterError
 
         if self.mode not in PACING_MODES:
             raise ParameterError(f"pacing mode {self.mode!r} is not one of {', '.join(PACING_MODES)}")
-        for name in ("spin_s", "yield_s"):
+        for name in ("spin_s", "yield_s", "rehearse_s"):
             v = float(getattr(self, name))
             if not (np.isfinite(v) and v >= 0.0):
                 raise ParameterError(f"Pacing.{name} must be finite and >= 0 [s], got {v!r}")

@@ -130,3 +130,23 @@ def test_spin_without_a_yield_under_fifo_says_what_throttling_costs():
         assert not any("loses one block" in n for n in st.notes)  # a yield each period: no block lost
     finally:
         st.restore()
+
+
+def test_the_wait_calls_its_rehearsal_once_lead_before_the_deadline():
+    """The hook runs inside the spin, no earlier than ``lead`` before the deadline, at most once
+    per wait and before the wait returns; a wait that starts past that point skips it (a late
+    loop does not rehearse)."""
+    calls = []
+    p = Pacer(2e-3, spin_s=2e-3, yield_s=1e-4)  # the spin mode's pacer, a wider period for a slow VM
+    p.start(lead=2e-3)
+    for k in range(1, 11):
+        n = len(calls)
+        wake = p.wait(k, before=lambda: calls.append(time.perf_counter()), lead=8e-4)
+        assert len(calls) - n <= 1 and wake >= p.deadline(k)
+        if len(calls) > n:
+            assert p.deadline(k) - 8e-4 <= calls[-1] <= wake
+    assert len(calls) >= 5  # a stall of the VM can make a wait start late, not half of them
+    n = len(calls)
+    time.sleep(3e-3)  # now past deadline 11 and its rehearsal time: no call, no wait
+    p.wait(11, before=lambda: calls.append(time.perf_counter()), lead=8e-4)
+    assert len(calls) == n
