@@ -16,7 +16,9 @@ per sample, whose columns both derive from the one schema
 
 then ``t``, ``payload_kg``, ``ee``, ``ee_d`` (filled after the run) and the rig's loop columns.
 :class:`ControlStep` is the controller part of a sample: it calls the controller, checks the
-command and writes the ``CMD`` block.
+command and writes the ``CMD`` block. :func:`compiled_control_step` does the same for a built-in
+controller in one compiled call (:func:`hydroarm.sim._loop.step_period`), as the simulator's
+compiled loop does.
 """
 
 from __future__ import annotations
@@ -38,7 +40,8 @@ from hydroarm.sim import _rigid
 from hydroarm.sim._rk4 import sample_terms_rows
 from hydroarm.sim.result import LOOP_SERIES, SERIES
 
-__all__ = ["LOG_COLUMNS", "SIM_COLUMNS", "ControlStep", "Layout", "ee_positions", "plant_terms"]
+__all__ = ["LOG_COLUMNS", "SIM_COLUMNS", "CompiledControlStep", "ControlStep", "Layout", "compiled_control_step",
+           "ee_positions", "plant_terms"]
 
 _BLOCKS = (
     ("STATE", ("q", "qd", "p")),
@@ -171,6 +174,59 @@ class ControlStep:
                 val = getattr(diag, name, None) if diag is not None else None
                 row[at] = 0.0 if val is None else val
         return u
+
+
+class CompiledControlStep:
+    """:class:`ControlStep` for a built-in controller, in one compiled call per sample: the
+    controller's own law (:func:`hydroarm.sim._loop.step_period`, the code the simulator's
+    compiled loop runs) on its own state arrays, with the nominal M, C, G of
+    :func:`hydroarm.sim._rigid.mass_coriolis_gravity` in place of Pinocchio's (equal to
+    round-off). Build it with :func:`compiled_control_step`.
+
+    ``run(row, t, measurement, reference)`` writes the ``CMD`` block of ``row`` and returns u [V]
+    (the controller's record row, overwritten by the next call); on a kernel failure it raises
+    what ``controller.loop_error`` raises (what ``update`` raises), the row's block unwritten.
+    The controller's state afterwards is where ``update`` would have left it. Its parameters
+    (gains, tables) are read once, here."""
+
+    def __init__(self, controller, law, layout: Layout) -> None:
+        from hydroarm.sim._loop import PackedLaw, step_period
+
+        self.controller = controller
+        packed = PackedLaw(law[0], law[1], layout.block("CMD").start)
+        self.packed = packed
+        par, ipar, work, rec = packed.par, packed.ipar, packed.work, packed.rec
+        u = rec[0]
+        fail = controller.loop_error
+
+        def run(row, t, measurement, reference, _step=step_period):
+            status = _step(row, measurement.q, measurement.qd, measurement.p, reference.q_d, reference.qd_d,
+                           reference.qdd_d, par, ipar, work, rec)
+            if status:
+                fail(status, t, measurement, reference)
+            return u
+
+        #: ``run(row, t, measurement, reference) -> u``, the same as calling the step
+        self.run = run
+
+    def __call__(self, row: np.ndarray, t: float, measurement, reference) -> np.ndarray:
+        return self.run(row, t, measurement, reference)
+
+
+def compiled_control_step(controller, layout: Layout) -> CompiledControlStep | None:
+    """A :class:`CompiledControlStep` for ``controller``, or None when it must run in Python
+    (:class:`ControlStep`): the rule of the simulator's compiled loop
+    (:func:`hydroarm.sim._loop.loop_kernel_of`: a user's controller, a subclass that changes
+    the law), or a nominal model that is not a compiled 3-joint chain."""
+    from hydroarm.sim._loop import loop_kernel_of
+
+    law = loop_kernel_of(controller)
+    if law is None:
+        return None
+    try:
+        return CompiledControlStep(controller, law, layout)
+    except ValueError:  # a nominal model that is not a compiled 3-joint chain
+        return None
 
 
 def unchecked_measurement(t: float, values: np.ndarray, qd_measured: bool) -> Measurement:
