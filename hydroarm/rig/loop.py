@@ -12,7 +12,9 @@ spin the last 0.2 [ms], the default — or ``"spin"``, a dedicated core). Each p
 3. ``controller.update(t_k, measurement, reference_k)``, through the
    closed-loop step the simulator uses (:class:`hydroarm.sim.step.ControlStep`: the command is
    checked and written with the diagnostics into the log row, whose columns
-   :data:`~hydroarm.sim.step.LOG_COLUMNS` derives from the simulator's schema);
+   :data:`~hydroarm.sim.step.LOG_COLUMNS` derives from the simulator's schema); a built-in
+   controller's law runs in one compiled call instead, the one the simulator's compiled loop
+   runs (:func:`hydroarm.sim.step.compiled_control_step`);
 4. the :class:`~hydroarm.rig.safety.SafetyMonitor` checks the measurement (soft joint limits,
    velocity, pressure, tracking error) and shapes the command (clamp, slew rate);
 5. ``write()`` the command; 6. the :class:`~hydroarm.rig.safety.Watchdog` counts stale
@@ -50,7 +52,7 @@ from hydroarm.errors import HydroarmError, ParameterError, RigError
 from hydroarm.rig.safety import SafetyLimits, SafetyMonitor, Watchdog
 from hydroarm.rig.signals import StopSignals
 from hydroarm.rig.timing import Pacing, engage_pacing, timing_summary
-from hydroarm.sim.step import LOG_COLUMNS, ControlStep, Layout, ee_positions
+from hydroarm.sim.step import LOG_COLUMNS, ControlStep, Layout, compiled_control_step, ee_positions
 
 __all__ = ["LOG_COLUMNS", "LoopReport", "run_loop"]  # LOG_COLUMNS: hydroarm.sim.step
 
@@ -143,12 +145,16 @@ class _ReferenceSource:
         return Reference(self.table[0][i], self.table[1][i], self.table[2][i])
 
 
-def _warm_up(rig, controller, ref, monitor, n: int = 50) -> None:
+def _warm_up(rig, controller, ref, monitor, n: int = 50, step=None, row=None) -> None:
     """Run the controller and the safety check ``n`` times on one measurement (first calls of
-    compiled code can take milliseconds); the rig is read once and never written."""
+    compiled code can take milliseconds), and the compiled ``step`` (a
+    :class:`~hydroarm.sim.step.CompiledControlStep`) on ``row``; the rig is read once and never
+    written."""
     m = rig.read()
     for _ in range(n):
         cmd = controller.update(0.0, m, ref)
+        if step is not None:
+            step.run(row, 0.0, m, ref)
         monitor.check_measurement(m.q, m.qd, m.p, ref.q_d)
         monitor.shape_command(np.asarray(cmd.u, dtype=np.float64))
     monitor.reset()
@@ -227,8 +233,11 @@ def run_loop(rig, controller, reference, *, rate_hz: float = 1000.0, duration: f
                             if truth is not None else "measured (encoders)", source="hydroarm.rig.run_loop")
             log = RunLog(log_dir, LOG_COLUMNS, N, chunk_s=chunk_s,
                          scenario_toml=scenario.to_toml() if scenario is not None else "", meta=run_meta, files=files)
+        layout = Layout(LOG_COLUMNS)
+        scratch = np.zeros(layout.width)  # the row of a run without a log
+        compiled = compiled_control_step(controller, layout)
         if warmup:
-            _warm_up(rig, controller, ref_at(0), monitor, int(warmup))
+            _warm_up(rig, controller, ref_at(0), monitor, int(warmup), compiled, scratch)
         controller.reset()
     except BaseException as exc:  # nothing ran yet: release what was started, leave the rig safe
         if feed is not None:
@@ -239,10 +248,8 @@ def run_loop(rig, controller, reference, *, rate_hz: float = 1000.0, duration: f
         if opened_here:
             rig.close()
         raise
-    layout = Layout(LOG_COLUMNS)
     c = layout  # short alias in the hot loop
-    control = ControlStep(controller, layout).run
-    scratch = np.zeros(layout.width)  # the row of a run without a log
+    control = compiled.run if compiled is not None else ControlStep(controller, layout).run
     truth_state = getattr(rig, "truth_state", None)
     wake_a = np.zeros(N)
     late_a = np.zeros(N)

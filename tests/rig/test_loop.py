@@ -213,3 +213,52 @@ def test_each_wall_clock_read_is_given_the_next_deadline(exp, mode, busy):
     assert np.median(deadlines - called) > 0.0
     steps = np.round(np.diff(deadlines) / 1e-3)
     assert np.all(steps >= 1) and np.allclose(np.diff(deadlines), steps * 1e-3, atol=1e-9)  # on the grid t0 + k·T
+
+
+def _spy_compiled_steps(monkeypatch):
+    from hydroarm.sim import _loop
+
+    calls = []
+    inner = _loop.step_period
+
+    def spy(*args):
+        calls.append(1)
+        return inner(*args)
+
+    monkeypatch.setattr(_loop, "step_period", spy)
+    return calls
+
+
+@pytest.mark.parametrize("name", ["afbsmc", "pid"])
+def test_built_in_controllers_run_compiled_and_log_what_the_python_step_logs(name, monkeypatch, tmp_path,
+                                                                              paper_arm):
+    """The compiled control step (one numba call a period) against ControlStep (update_record)
+    on the same simulated rig: the logs agree to round-off (M, C, G of the compiled step are
+    computed differently, tests/sim/test_compiled_step.py), the loop's own timing aside."""
+    from hydroarm.rig import loop as rig_loop
+
+    sc = load_scenario(EXP, {"duration": 0.4, "controller.name": name})
+    ref = reference_table(sc.reference, 1000.0, 0.4, paper_arm, np.asarray(sc.initial.q))
+    calls = _spy_compiled_steps(monkeypatch)
+    fast = run_loop(SimRig(sc), build_rig_controller(sc, name, 1000.0), ref, duration=0.4,
+                    log_dir=tmp_path / "fast", scenario=sc, warmup=5)
+    assert fast.status == "completed" and len(calls) == 400 + 5
+    monkeypatch.setattr(rig_loop, "compiled_control_step", lambda controller, layout: None)
+    slow = run_loop(SimRig(sc), build_rig_controller(sc, name, 1000.0), ref, duration=0.4,
+                    log_dir=tmp_path / "slow", scenario=sc, warmup=5)
+    assert slow.status == "completed" and len(calls) == 405
+    a, b = load_result(tmp_path / "fast"), load_result(tmp_path / "slow")
+    assert len(a) == len(b) == 400
+    assert np.abs(b.u).max() > 0.1
+    for key in a.series:
+        if key in ("wake_late_s", "compute_s", "cycle_s"):
+            continue
+        x, y = a.series[key], b.series[key]
+        assert np.abs(x - y).max() <= 1e-9 * max(1.0, np.abs(y).max()), (key, np.abs(x - y).max())
+
+
+def test_a_user_controller_runs_through_control_step(exp, monkeypatch):
+    calls = _spy_compiled_steps(monkeypatch)
+    rep = run_loop(SimRig(exp), ConstantCommand(1e-3, [0.1, -0.2, 0.05]), Reference.hold(exp.initial.q),
+                   duration=0.05, limits=loose_limits())
+    assert rep.status == "completed" and rep.samples == 50 and not calls

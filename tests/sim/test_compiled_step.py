@@ -21,8 +21,14 @@ from hydroarm.control import BSMC, FBSMC, Measurement, Reference
 
 from hydroarm.errors import MeasurementError, SimulationDiverged
 from hydroarm.sim import _loop, build_controller, load_scenario, simulate
-from hydroarm.sim.step import LOG_COLUMNS, CompiledControlStep, ControlStep, Layout, compiled_control_step
-from hydroarm.sim.step import unchecked_measurement
+from hydroarm.sim.step import (
+    LOG_COLUMNS,
+    CompiledControlStep,
+    ControlStep,
+    Layout,
+    compiled_control_step,
+    unchecked_measurement,
+)
 
 from .helpers import JointPD
 
