@@ -38,7 +38,9 @@ def _pair(case, controller, tmp_path):
     name, ov = CASES[case]
     sc = load_scenario(name, ov)
     ctrl_sim = build_controller(sc, controller) if isinstance(controller, str) else controller(sc.dt_control)
-    sim = simulate(sc, progress=False, controller=ctrl_sim, compiled=False)  # the Python loop: ControlStep, as run_loop
+    # the controller's law as run_loop runs it: a built-in's compiled (the simulator's compiled loop,
+    # run_loop's compiled control step), a user's through ControlStep (both loops in Python)
+    sim = simulate(sc, progress=False, controller=ctrl_sim)
     ctrl_rig = build_controller(sc, controller) if isinstance(controller, str) else controller(sc.dt_control)
     rig = SimRig(sc, sim=SimSection(sensors="scenario", latency_samples=0))
     arm = load_arm(resolve_urdf(sc.arm.urdf))
