@@ -153,10 +153,7 @@ def _warm_up(rig, controller, ref, monitor, n: int = 50, step=None, row=None) ->
     m = rig.read()
     for _ in range(n):
         cmd = controller.update(0.0, m, ref)
-        if step is not None:
-            step.run(row, 0.0, m, ref)
-        monitor.check_measurement(m.q, m.qd, m.p, ref.q_d)
-        monitor.shape_command(np.asarray(cmd.u, dtype=np.float64))
+        monitor.check(m, ref, step.run(row, 0.0, m, ref) if step is not None else np.asarray(cmd.u, dtype=np.float64))
     monitor.reset()
 
 

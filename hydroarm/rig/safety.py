@@ -28,6 +28,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from hydroarm.errors import ParameterError
 
@@ -101,8 +102,105 @@ class SafetyLimits:
         return cls.from_section(SafetySection())
 
 
+#: ``lim`` of the compiled check: soft limits, |q̇| and |q − q_d| limits per joint, then scalars.
+L_LO, L_HI, L_V, L_E = 0, 3, 6, 9
+L_PMAX, L_ULIM, L_DU, L_MARGIN = 12, 13, 14, 15
+#: ``st`` of the compiled check: limits in force (set on the first sample), the last command let
+#: through, the counts of clamped and rate-limited samples, whether the first sample was seen.
+S_LO, S_HI, S_U = 0, 3, 6
+S_CLAMPED, S_SLEWED, S_STARTED = 9, 10, 11
+N_ST = 12
+#: Codes of a breach (:func:`_check_measurement`): 1 + 3·kind + joint, kinds in this order; then
+#: the pressure.
+_BELOW, _ABOVE, _VELOCITY, _TRACKING = range(4)
+_PRESSURE = 1 + 3 * 4
+
+
+@njit(cache=True)
+def _lesser(a, b):
+    """``min(a, b)`` of Python: ``b`` only when ``b < a``."""
+    return b if b < a else a
+
+
+@njit(cache=True)
+def _greater(a, b):
+    """``max(a, b)`` of Python: ``b`` only when ``b > a``."""
+    return b if b > a else a
+
+
+@njit(cache=True)
+def _check_measurement(q, qd, p, q_d, lim, st):
+    """The first breached limit (module docstring) as a code (0: none); the limits in force
+    ``st`` follow a joint that started outside inward. Scalar IEEE arithmetic and comparisons in
+    the order of the plain-float formulation, so NaN or a breach goes the same way."""
+    m = lim[L_MARGIN]
+    if st[S_STARTED] == 0.0:  # first sample: a joint outside its soft range may come back in from there
+        for j in range(3):
+            st[S_LO + j] = _lesser(lim[L_LO + j], q[j] - m)
+            st[S_HI + j] = _greater(lim[L_HI + j], q[j] + m)
+        st[S_STARTED] = 1.0
+    for j in range(3):
+        x = q[j]
+        lo, hi = st[S_LO + j], st[S_HI + j]
+        if x < lo:
+            return 1 + 3 * _BELOW + j
+        if x > hi:
+            return 1 + 3 * _ABOVE + j
+        if lo < lim[L_LO + j]:  # ratchet inward
+            st[S_LO + j] = _lesser(lim[L_LO + j], _greater(lo, x - m))
+        if hi > lim[L_HI + j]:
+            st[S_HI + j] = _greater(lim[L_HI + j], _lesser(hi, x + m))
+        if abs(qd[j]) > lim[L_V + j]:
+            return 1 + 3 * _VELOCITY + j
+        if abs(x - q_d[j]) > lim[L_E + j]:
+            return 1 + 3 * _TRACKING + j
+    pmax = p[0]
+    for i in range(1, p.shape[0]):
+        pmax = _greater(pmax, p[i])
+    if pmax > lim[L_PMAX]:
+        return _PRESSURE
+    return 0
+
+
+@njit(cache=True)
+def _shape_command(u, lim, st, out):
+    """Clamp to ±voltage_limit, then rate-limit to ``du`` per period from the last command let
+    through, into ``out``; counts the clamped and rate-limited samples in ``st``."""
+    ulim, du = lim[L_ULIM], lim[L_DU]
+    clamped = slewed = False
+    for i in range(3):
+        x, x0 = u[i], st[S_U + i]
+        if x > ulim:
+            x, clamped = ulim, True
+        elif x < -ulim:
+            x, clamped = -ulim, True
+        if x - x0 > du:
+            x, slewed = x0 + du, True
+        elif x0 - x > du:
+            x, slewed = x0 - du, True
+        out[i] = x
+    for i in range(3):
+        st[S_U + i] = out[i]
+    if clamped:
+        st[S_CLAMPED] += 1.0
+    if slewed:
+        st[S_SLEWED] += 1.0
+
+
+@njit(cache=True)
+def _check(q, qd, p, q_d, u, lim, st, out):
+    """:func:`_check_measurement`, then (no breach) :func:`_shape_command`: one period's check."""
+    code = _check_measurement(q, qd, p, q_d, lim, st)
+    if code == 0:
+        _shape_command(u, lim, st, out)
+    return code
+
+
 class SafetyMonitor:
-    """Checks one period: :meth:`check` returns the command to send, or sets :attr:`reason`."""
+    """Checks one period: :meth:`check` returns the command to send, or sets :attr:`reason`.
+
+    The checks are compiled (:func:`_check`, one call a period, state in one array); a breach's
+    reason is written here from the values that breached."""
 
     def __init__(self, limits: SafetyLimits, period: float) -> None:
         self.limits = limits
@@ -110,84 +208,72 @@ class SafetyMonitor:
         self._du = limits.slew_limit * self.period  # [V] largest change per period
         self._lo, self._hi = limits.lower.tolist(), limits.upper.tolist()
         self._vmax, self._emax = limits.velocity.tolist(), limits.tracking_error.tolist()
+        self._lim = np.concatenate([limits.lower, limits.upper, limits.velocity, limits.tracking_error,
+                                    [limits.pressure_max, limits.voltage_limit, self._du, START_MARGIN]])
+        self._st = np.zeros(N_ST)
+        self._out = np.zeros(3)
         self.reset()
 
     def reset(self) -> None:
         self.reason: str | None = None
-        self._lo_now: list[float] | None = None  # limits in force (wider than soft at a start outside)
-        self._hi_now: list[float] | None = None
-        self._u_prev = [0.0, 0.0, 0.0]
-        self.slew_limited = 0  # samples whose command was rate-limited
-        self.clamped = 0  # samples whose command was clamped to ±voltage_limit
+        self._st[:] = 0.0  # limits in force unset, last command 0 V, no sample clamped or slewed
 
-    def check_measurement(self, q, qd, p, q_d) -> str | None:
-        """The first breached limit for this sample, or None (plain floats: ~3 [us])."""
+    @property
+    def slew_limited(self) -> int:
+        """Samples whose command was rate-limited."""
+        return int(self._st[S_SLEWED])
+
+    @property
+    def clamped(self) -> int:
+        """Samples whose command was clamped to ±voltage_limit."""
+        return int(self._st[S_CLAMPED])
+
+    def _reason(self, code: int, q, qd, p, q_d) -> str:
         deg = math.degrees
-        ql, vl, dl = q.tolist(), qd.tolist(), q_d.tolist()
-        el = [a - b for a, b in zip(ql, dl, strict=True)]
-        lo, hi = self._lo_now, self._hi_now
-        if lo is None:  # first sample: a joint outside its soft range may come back in from there
-            lo = self._lo_now = [min(a, b - START_MARGIN) for a, b in zip(self._lo, ql, strict=True)]
-            hi = self._hi_now = [max(a, b + START_MARGIN) for a, b in zip(self._hi, ql, strict=True)]
-        for j in range(3):
-            x = ql[j]
-            if x < lo[j]:
-                return (f"safety: joint {j + 1} angle {deg(x):.2f} [deg] below its soft limit "
-                        f"{deg(lo[j]):.4g} [deg]")
-            if x > hi[j]:
-                return (f"safety: joint {j + 1} angle {deg(x):.2f} [deg] above its soft limit "
-                        f"{deg(hi[j]):.4g} [deg]")
-            if lo[j] < self._lo[j]:  # ratchet inward
-                lo[j] = min(self._lo[j], max(lo[j], x - START_MARGIN))
-            if hi[j] > self._hi[j]:
-                hi[j] = max(self._hi[j], min(hi[j], x + START_MARGIN))
-            if abs(vl[j]) > self._vmax[j]:
-                return (f"safety: joint {j + 1} velocity {vl[j]:.3f} [rad/s] past its limit "
-                        f"±{self._vmax[j]:.4g} [rad/s]")
-            if abs(el[j]) > self._emax[j]:
-                return (f"safety: joint {j + 1} tracking error {deg(el[j]):.2f} [deg] past its limit "
-                        f"±{deg(self._emax[j]):.4g} [deg]")
-        pmax = max(p.tolist())
-        if pmax > self.limits.pressure_max:
+        if code == _PRESSURE:
+            pmax = max(p.tolist())
             i = int(np.argmax(p))
             return (f"safety: chamber P{i % 2 + 1}_{i // 2 + 1} pressure {pmax / 1e5:.1f} [bar] above its limit "
                     f"{self.limits.pressure_max / 1e5:.4g} [bar]")
-        return None
+        kind, j = divmod(code - 1, 3)
+        if kind == _BELOW:
+            return (f"safety: joint {j + 1} angle {deg(float(q[j])):.2f} [deg] below its soft limit "
+                    f"{deg(float(self._st[S_LO + j])):.4g} [deg]")
+        if kind == _ABOVE:
+            return (f"safety: joint {j + 1} angle {deg(float(q[j])):.2f} [deg] above its soft limit "
+                    f"{deg(float(self._st[S_HI + j])):.4g} [deg]")
+        if kind == _VELOCITY:
+            return (f"safety: joint {j + 1} velocity {float(qd[j]):.3f} [rad/s] past its limit "
+                    f"±{self._vmax[j]:.4g} [rad/s]")
+        return (f"safety: joint {j + 1} tracking error {deg(float(q[j]) - float(q_d[j])):.2f} [deg] past its limit "
+                f"±{deg(self._emax[j]):.4g} [deg]")
+
+    def check_measurement(self, q, qd, p, q_d) -> str | None:
+        """The first breached limit for this sample, or None."""
+        q, qd, p, q_d = (np.asarray(a, dtype=np.float64) for a in (q, qd, p, q_d))
+        code = _check_measurement(q, qd, p, q_d, self._lim, self._st)
+        return None if code == 0 else self._reason(code, q, qd, p, q_d)
 
     def shape_command(self, u: np.ndarray) -> np.ndarray:
-        """Clamp to ±voltage_limit, then rate-limit to slew_limit; remembers the result (plain
-        floats: ~2 [us])."""
-        lim, du = self.limits.voltage_limit, self._du
-        out = []
-        clamped = slewed = False
-        for x, x0 in zip(u.tolist(), self._u_prev, strict=True):
-            if x > lim:
-                x, clamped = lim, True
-            elif x < -lim:
-                x, clamped = -lim, True
-            if x - x0 > du:
-                x, slewed = x0 + du, True
-            elif x0 - x > du:
-                x, slewed = x0 - du, True
-            out.append(x)
-        self.clamped += clamped
-        self.slew_limited += slewed
-        self._u_prev = out
-        return np.array(out)
+        """Clamp to ±voltage_limit, then rate-limit to slew_limit; remembers the result."""
+        _shape_command(np.asarray(u, dtype=np.float64), self._lim, self._st, self._out)
+        return self._out.copy()
 
     @property
     def u_prev(self) -> np.ndarray:
         """The last command let through [V]."""
-        return np.array(self._u_prev)
+        return self._st[S_U:S_U + 3].copy()
 
     def check(self, m, ref, u) -> np.ndarray | None:
         """The safe-to-send command for measurement ``m`` and reference ``ref``, or None with
         :attr:`reason` set when a limit is breached."""
-        why = self.check_measurement(m.q, m.qd, m.p, ref.q_d)
-        if why is not None:
-            self.reason = why
+        if type(u) is not np.ndarray or u.dtype != np.float64:
+            u = np.asarray(u, dtype=np.float64)
+        code = _check(m.q, m.qd, m.p, ref.q_d, u, self._lim, self._st, self._out)
+        if code:
+            self.reason = self._reason(code, m.q, m.qd, m.p, ref.q_d)
             return None
-        return self.shape_command(np.asarray(u, dtype=np.float64))
+        return self._out.copy()
 
     def stats(self) -> dict:
         return {"slew_limited_samples": self.slew_limited, "clamped_samples": self.clamped}
