@@ -11,7 +11,10 @@ of the log row, advances the plant one hold (:func:`hydroarm.sim._rk4.rk4_steps`
 :func:`hydroarm.sim._dopri.hold`) and checks the state (:func:`~hydroarm.sim._rk4.state_within`).
 These are the calls the Python loop makes, in the same order on the same arrays; only M, C, G
 come from a different (equivalent) computation than Pinocchio's, so the two loops agree to
-round-off (tests/sim/test_compiled_loop.py).
+round-off (tests/sim/test_compiled_loop.py). The controller's part of a period is one function,
+:func:`control_period`; :func:`step_period` runs it on a :class:`PackedLaw` (the parameters in
+two arrays, so a loop in Python calls it with few arguments: the rig loop's
+:class:`~hydroarm.sim.step.CompiledControlStep`).
 
 A controller takes part by a method ``loop_kernel() -> (kind, arrays)``: ``kind`` one of
 :data:`KINDS`, ``arrays`` its packed arrays by name (``model``, the nominal Pinocchio model, for
