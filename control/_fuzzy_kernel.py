@@ -2,15 +2,20 @@
 
 Mamdani inference with triangular membership functions, min for AND, max aggregation and an
 *exact* centroid. The aggregated output ``μ(y) = max_k min(h_k, tri_k(y))`` (``h_k`` the
-strength of output set ``k``) is piecewise linear; its kinks are the vertices of each clipped
-triangle and the points where two of the lines that make it up cross (rising edge, falling edge,
-clip level of any two sets; crossings with the zero line are the vertices). With every such point
-as a breakpoint ``μ`` is linear between consecutive breakpoints, so the area and first moment
-follow exactly from the breakpoint values:
+strength of output set ``k``) is piecewise linear. Each clipped set ``min(h_k, tri_k)`` is linear
+between its four vertices ``a``, ``a + h (b - a)``, ``c - h (c - b)``, ``c`` (zero outside
+``[a, c]``). The vertices of all firing sets, sorted, cut ``[lo, hi]`` into segments on which
+every clipped set is one straight line, so ``μ`` is the upper envelope of a few lines there:
+convex, with a kink wherever the envelope passes from one line to a steeper one. The sweep
+follows that envelope from the segment's left end (the highest line, the steeper one on a tie),
+jumping each time to the line it meets first, and integrates each straight piece exactly:
 
     ∫ μ dy  = Σ Δ (μ0 + μ1) / 2,      ∫ y μ dy = Σ Δ [μ0 (2 y0 + y1) + μ1 (y0 + 2 y1)] / 6.
 
-The result is exact up to round-off (a few ulps of the output universe per breakpoint).
+Lines are evaluated at the segment ends from the inside, so a vertical edge (``a == b`` or
+``b == c``) is a jump, not a ramp. The result is exact up to round-off (a few ulps of the output
+universe). Scratch for the vertices and lines is allocated once per bank evaluation, not per
+joint; with the usual partition (neighbouring sets overlap) each segment holds at most two lines.
 
 Array layout (one row per joint ``j``; a single system is the case of one row):
 
@@ -25,6 +30,9 @@ from __future__ import annotations
 
 import numpy as np
 from numba import njit
+
+
+_H = 10  # header of the int pack: nj, n1, n2, n_out, then the float offsets of the six tables
 
 
 @njit(cache=True, fastmath=False)
@@ -44,122 +52,129 @@ def _membership(x: float, a: float, b: float, c: float, left_shoulder: bool, rig
     return (c - x) / (c - b)
 
 
-@njit(cache=True, fastmath=False)
-def _clipped(y: float, a: float, b: float, c: float, h: float) -> float:
-    """min(h, tri(y)) for a plain (non-shoulder) triangle."""
-    if y <= a or y >= c:
-        if y == b:  # degenerate edge a == b or b == c
-            return h
-        return 0.0
-    if y == b:
-        m = 1.0
-    elif y < b:
-        m = (y - a) / (b - a)
-    else:
-        m = (c - y) / (c - b)
-    return m if m < h else h
+def _scratch_size(n_out: int, n2: int) -> int:
+    """Length of the float scratch of one joint's evaluation: strengths, input-2 memberships,
+    vertices (4 per set + 2), parameters of the firing sets (6 each), line ends (2 per set)."""
+    return n_out + n2 + 12 * n_out + 2
+
+
+_scratch = njit(cache=True)(_scratch_size)
 
 
 @njit(cache=True, fastmath=False)
-def _centroid(strength: np.ndarray, trio: np.ndarray, lo: float, hi: float) -> float:
-    """Exact centroid of max_k min(strength[k], tri_k) over [lo, hi]; NaN if nothing fires."""
-    n = strength.shape[0]
-    active = np.empty(n, np.int64)
+def _piece(y0: float, y1: float, m0: float, m1: float) -> tuple[float, float]:
+    """(∫ μ, ∫ y μ) over [y0, y1] of the straight piece from (y0, m0) to (y1, m1)."""
+    d = y1 - y0
+    return 0.5 * d * (m0 + m1), d * (m0 * (2.0 * y0 + y1) + m1 * (y0 + 2.0 * y1)) / 6.0
+
+
+@njit(cache=True, fastmath=False)
+def _centroid_ws(w: np.ndarray, n: int, base: int, ft: np.ndarray, to: int, lo: float, hi: float) -> float:
+    """Exact centroid of max_k min(w[k], tri_k) over [lo, hi] for the ``n`` strengths ``w[:n]`` and
+    the output sets ``tri_k = ft[to + 3 k : to + 3 k + 3]``; NaN if nothing fires.
+    ``w[base:base + 12 n + 2]`` is scratch.
+
+    Flat arrays and offsets rather than views and reshapes, which cost more than the arithmetic."""
+    ps = base + 4 * n + 2  # w[base:ps]: sorted vertices inside (lo, hi); w[ps:ps + 6 n]: (a, b, c, h,
+    lu = ps + 6 * n  # l, r) of each firing set; w[lu:lu + n], w[lv:lv + n]: line values at a
+    lv = lu + n  # segment's ends
     na = 0
+    top = base  # end of the sorted vertices
     for k in range(n):
-        if strength[k] > 0.0:
-            active[na] = k
-            na += 1
+        h = w[k]
+        if not h > 0.0:
+            continue
+        a, b, c = ft[to + 3 * k], ft[to + 3 * k + 1], ft[to + 3 * k + 2]
+        o = ps + 6 * na
+        w[o] = a
+        w[o + 1] = b
+        w[o + 2] = c
+        w[o + 3] = h
+        w[o + 4] = a + h * (b - a)  # where the rising edge meets the clip level
+        w[o + 5] = c - h * (c - b)  # where the clip level meets the falling edge
+        na += 1
+        for e in (0, 4, 5, 2):  # vertices a, l, r, c
+            y = w[o + e]
+            if lo < y < hi:  # insertion into the sorted vertices
+                r = top - 1
+                while r >= base and w[r] > y:
+                    w[r + 1] = w[r]
+                    r -= 1
+                w[r + 1] = y
+                top += 1
     if na == 0:
         return np.nan
-    # lines that make up each clipped set: mu = s * y + t
-    # rising: s = 1/(b-a), t = -a/(b-a); falling: s = -1/(c-b), t = c/(c-b); clip: s = 0, t = h
-    cap = 2 + 5 * na + 9 * na * na
-    pts = np.empty(cap, np.float64)
-    npts = 0
-    pts[npts] = lo
-    npts += 1
-    pts[npts] = hi
-    npts += 1
-    ls = np.empty(3 * na, np.float64)
-    lt = np.empty(3 * na, np.float64)
-    lo_dom = np.empty(3 * na, np.float64)  # the piece of line u matters only on [lo_dom, hi_dom]
-    hi_dom = np.empty(3 * na, np.float64)
-    lv = np.zeros(3 * na, np.bool_)
-    for i in range(na):
-        k = active[i]
-        a, b, c, h = trio[k, 0], trio[k, 1], trio[k, 2], strength[k]
-        pts[npts] = a
-        pts[npts + 1] = b
-        pts[npts + 2] = c
-        pts[npts + 3] = a + h * (b - a)
-        pts[npts + 4] = c - h * (c - b)
-        npts += 5
-        if b > a:
-            ls[3 * i] = 1.0 / (b - a)
-            lt[3 * i] = -a / (b - a)
-            lo_dom[3 * i] = a
-            hi_dom[3 * i] = b
-            lv[3 * i] = True
-        if c > b:
-            ls[3 * i + 1] = -1.0 / (c - b)
-            lt[3 * i + 1] = c / (c - b)
-            lo_dom[3 * i + 1] = b
-            hi_dom[3 * i + 1] = c
-            lv[3 * i + 1] = True
-        ls[3 * i + 2] = 0.0
-        lt[3 * i + 2] = h
-        lo_dom[3 * i + 2] = a
-        hi_dom[3 * i + 2] = c
-        lv[3 * i + 2] = True
-    # crossings of two sets' pieces: a kink of the max can only be where the active pieces of two
-    # sets meet, i.e. inside both pieces' domains (a superset is harmless)
-    for i in range(na):
-        for j in range(i + 1, na):
-            for u in range(3 * i, 3 * i + 3):
-                if not lv[u]:
-                    continue
-                for v in range(3 * j, 3 * j + 3):
-                    if not lv[v]:
-                        continue
-                    ds = ls[u] - ls[v]
-                    if ds != 0.0:
-                        y = (lt[v] - lt[u]) / ds
-                        if (lo < y < hi and lo_dom[u] <= y <= hi_dom[u] and lo_dom[v] <= y <= hi_dom[v]):
-                            pts[npts] = y
-                            npts += 1
-    p = pts[:npts]
-    # insertion sort: a few dozen points, faster than a general sort at this size
-    for q in range(1, npts):
-        key = p[q]
-        r = q - 1
-        while r >= 0 and p[r] > key:
-            p[r + 1] = p[r]
-            r -= 1
-        p[r + 1] = key
-    # the aggregated membership max_k min(strength, tri_k) at each point (p[0] <= lo < hi), and
-    # the trapezoids between successive distinct points
     area = 0.0
     moment = 0.0
-    y0 = mu0 = 0.0
-    for q in range(npts):
-        y1 = p[q]
-        if q > 0 and y1 <= y0:
+    y0 = lo
+    for q in range(base, top + 1):
+        y1 = w[q] if q < top else hi
+        if y1 <= y0:
             continue
-        if y1 > hi:
-            break
-        mu1 = 0.0
+        # the line of every set that is non-zero on (y0, y1), by its values at both ends
+        mid = 0.5 * (y0 + y1)
+        nl = 0
         for i in range(na):
-            k = active[i]
-            m = _clipped(y1, trio[k, 0], trio[k, 1], trio[k, 2], strength[k])
-            if m > mu1:
-                mu1 = m
-        if q > 0:
-            d = y1 - y0
-            area += 0.5 * d * (mu0 + mu1)
-            moment += d * (mu0 * (2.0 * y0 + y1) + mu1 * (y0 + 2.0 * y1)) / 6.0
+            o = ps + 6 * i
+            a = w[o]
+            c = w[o + 2]
+            if not (a < mid < c):
+                continue
+            if mid < w[o + 4]:  # rising edge (b > a here)
+                b = w[o + 1]
+                w[lu + nl] = (y0 - a) / (b - a)
+                w[lv + nl] = (y1 - a) / (b - a)
+            elif mid > w[o + 5]:  # falling edge (c > b here)
+                b = w[o + 1]
+                w[lu + nl] = (c - y0) / (c - b)
+                w[lv + nl] = (c - y1) / (c - b)
+            else:
+                w[lu + nl] = w[o + 3]
+                w[lv + nl] = w[o + 3]
+            nl += 1
+        if nl == 0:
+            y0 = y1
+            continue
+        # upper envelope: start on the highest line at y0 (the steeper on a tie); at fraction t of
+        # the segment move to the line met first among the steeper ones, until none is left
+        cur = 0
+        for i in range(1, nl):
+            if w[lu + i] > w[lu + cur] or (w[lu + i] == w[lu + cur] and w[lv + i] > w[lv + cur]):
+                cur = i
+        d = y1 - y0
+        t0 = 0.0
+        ya = y0
+        ma = w[lu + cur]
+        while True:
+            uc = w[lu + cur]
+            vc = w[lv + cur]
+            nxt = -1
+            tn = 2.0
+            for i in range(nl):
+                dv = w[lv + i] - vc
+                if dv > 0.0:
+                    du = uc - w[lu + i]  # >= 0 up to round-off: cur is highest at t0
+                    t = du / (du + dv)
+                    if t < t0:
+                        t = t0
+                    if t < tn or (t == tn and w[lv + i] > w[lv + nxt]):
+                        tn = t
+                        nxt = i
+            if nxt < 0 or tn >= 1.0:
+                da, dm = _piece(ya, y1, ma, vc)
+                area += da
+                moment += dm
+                break
+            yb = y0 + tn * d
+            mb = uc + tn * (vc - uc)
+            da, dm = _piece(ya, yb, ma, mb)
+            area += da
+            moment += dm
+            cur = nxt
+            t0 = tn
+            ya = yb
+            ma = mb
         y0 = y1
-        mu0 = mu1
     if area <= 0.0:
         return np.nan
     out = moment / area
@@ -172,45 +187,87 @@ def _centroid(strength: np.ndarray, trio: np.ndarray, lo: float, hi: float) -> f
 
 
 @njit(cache=True, fastmath=False)
-def _strengths(x1: float, x2: float, tri1: np.ndarray, lo1: float, hi1: float, tri2: np.ndarray,
-               lo2: float, hi2: float, rules: np.ndarray, n_out: int) -> np.ndarray:
-    """Strength of each output set: max over its rules of min(μ1, μ2) (Mamdani min/max)."""
-    x1 = min(max(x1, lo1), hi1)
-    x2 = min(max(x2, lo2), hi2)
-    n1 = tri1.shape[0]
-    n2 = tri2.shape[0]
-    mu2 = np.empty(n2, np.float64)
+def _centroid(strength: np.ndarray, trio: np.ndarray, lo: float, hi: float) -> float:
+    """Exact centroid of max_k min(strength[k], tri_k) over [lo, hi] (output sets ``trio``, shape
+    (n, 3)); NaN if nothing fires. :func:`_centroid_ws` with its own scratch, for tests."""
+    n = strength.shape[0]
+    w = np.empty(13 * n + 2, np.float64)
+    w[:n] = strength
+    return _centroid_ws(w, n, n, np.ascontiguousarray(trio).ravel(), 0, lo, hi)
+
+
+@njit(cache=True, fastmath=False)
+def _strengths_ws(x1: float, x2: float, j: int, f: np.ndarray, h: np.ndarray, w: np.ndarray) -> None:
+    """Strength of each output set of system ``j`` of the packed bank ``f, h`` (:func:`pack_fls`)
+    into ``w[:n_out]``: max over its rules of min(μ1, μ2) (Mamdani min/max).
+    ``w[n_out:n_out + n2]`` holds the input-2 memberships."""
+    n1, n2, n_out = h[1], h[2], h[3]
+    t1 = h[4] + 3 * n1 * j
+    t2 = h[6] + 3 * n2 * j
+    x1 = min(max(x1, f[h[5] + 2 * j]), f[h[5] + 2 * j + 1])
+    x2 = min(max(x2, f[h[7] + 2 * j]), f[h[7] + 2 * j + 1])
     for k in range(n2):
-        mu2[k] = _membership(x2, tri2[k, 0], tri2[k, 1], tri2[k, 2], k == 0, k == n2 - 1)
-    strength = np.zeros(n_out, np.float64)
+        o = t2 + 3 * k
+        w[n_out + k] = _membership(x2, f[o], f[o + 1], f[o + 2], k == 0, k == n2 - 1)
+    for k in range(n_out):
+        w[k] = 0.0
     for r in range(n1):
-        m1 = _membership(x1, tri1[r, 0], tri1[r, 1], tri1[r, 2], r == 0, r == n1 - 1)
+        o = t1 + 3 * r
+        m1 = _membership(x1, f[o], f[o + 1], f[o + 2], r == 0, r == n1 - 1)
         if m1 <= 0.0:
             continue
         for s in range(n2):
-            w = mu2[s] if mu2[s] < m1 else m1
-            if w > 0.0:
-                o = rules[r, s]
-                if w > strength[o]:
-                    strength[o] = w
-    return strength
+            m2 = w[n_out + s]
+            v = m2 if m2 < m1 else m1
+            if v > 0.0:
+                o = h[_H + r * n2 + s]
+                if v > w[o]:
+                    w[o] = v
+
+
+@njit(cache=True, fastmath=False)
+def _eval_joint(a: float, b: float, j: int, f: np.ndarray, h: np.ndarray, w: np.ndarray) -> float:
+    """Output of system ``j`` of the packed bank ``f, h`` at ``(a, b)``; ``w``: scratch
+    (:func:`_scratch_size`)."""
+    if a != a or b != b:
+        return np.nan
+    n_out = h[3]
+    _strengths_ws(a, b, j, f, h, w)
+    uo = h[9] + 2 * j
+    return _centroid_ws(w, n_out, n_out + h[2], f, h[8] + 3 * n_out * j, f[uo], f[uo + 1])
+
+
+@njit(cache=True)
+def _pack(tri1, uni1, tri2, uni2, trio, unio, rules):
+    """:func:`pack_fls` in compiled code, with each joint's own inputs (no pairing)."""
+    nj, n1, n2, no = tri1.shape[0], tri1.shape[1], tri2.shape[1], trio.shape[1]
+    f = np.concatenate((np.ascontiguousarray(tri1).ravel(), np.ascontiguousarray(uni1).ravel(),
+                        np.ascontiguousarray(tri2).ravel(), np.ascontiguousarray(uni2).ravel(),
+                        np.ascontiguousarray(trio).ravel(), np.ascontiguousarray(unio).ravel()))
+    h = np.empty(_H + n1 * n2, np.int64)
+    h[0], h[1], h[2], h[3] = nj, n1, n2, no
+    h[4] = 0
+    h[5] = h[4] + 3 * nj * n1
+    h[6] = h[5] + 2 * nj
+    h[7] = h[6] + 3 * nj * n2
+    h[8] = h[7] + 2 * nj
+    h[9] = h[8] + 3 * nj * no
+    for r in range(n1):
+        for s in range(n2):
+            h[_H + r * n2 + s] = rules[r, s]
+    return f, h
 
 
 @njit(cache=True, fastmath=False)
 def evaluate_bank(x1: np.ndarray, x2: np.ndarray, tri1: np.ndarray, uni1: np.ndarray, tri2: np.ndarray,
                   uni2: np.ndarray, trio: np.ndarray, unio: np.ndarray, rules: np.ndarray) -> np.ndarray:
     """Output of system ``j`` at ``(x1[j], x2[j])`` for every row ``j``; NaN for a NaN input."""
+    f, h = _pack(tri1, uni1, tri2, uni2, trio, unio, rules)
     nj = x1.shape[0]
     out = np.empty(nj, np.float64)
-    n_out = trio.shape[1]
+    w = np.empty(_scratch(h[3], h[2]), np.float64)
     for j in range(nj):
-        a = x1[j]
-        b = x2[j]
-        if a != a or b != b:
-            out[j] = np.nan
-            continue
-        s = _strengths(a, b, tri1[j], uni1[j, 0], uni1[j, 1], tri2[j], uni2[j, 0], uni2[j, 1], rules, n_out)
-        out[j] = _centroid(s, trio[j], unio[j, 0], unio[j, 1])
+        out[j] = _eval_joint(x1[j], x2[j], j, f, h, w)
     return out
 
 
@@ -218,10 +275,10 @@ def evaluate_bank(x1: np.ndarray, x2: np.ndarray, tri1: np.ndarray, uni1: np.nda
 def strengths_bank(x1: float, x2: float, tri1: np.ndarray, uni1: np.ndarray, tri2: np.ndarray,
                    uni2: np.ndarray, rules: np.ndarray, n_out: int) -> np.ndarray:
     """Output-set strengths of one system (row 0 of the arrays), for inspection and tests."""
-    return _strengths(x1, x2, tri1[0], uni1[0, 0], uni1[0, 1], tri2[0], uni2[0, 0], uni2[0, 1], rules, n_out)
-
-
-_H = 10  # header of the int pack: nj, n1, n2, n_out, then the float offsets of the six tables
+    f, h = _pack(tri1[:1], uni1[:1], tri2[:1], uni2[:1], np.zeros((1, n_out, 3)), np.zeros((1, 2)), rules)
+    w = np.empty(n_out + h[2], np.float64)
+    _strengths_ws(x1, x2, 0, f, h, w)
+    return w[:n_out].copy()
 
 
 def pack_fls(tri1, uni1, tri2, uni2, trio, unio, rules, pair1, pair2) -> tuple[np.ndarray, np.ndarray]:
@@ -243,13 +300,9 @@ def pack_fls(tri1, uni1, tri2, uni2, trio, unio, rules, pair1, pair2) -> tuple[n
 def fls_eval(x1, x2, f, h):
     """evaluate_bank of a packed bank (:func:`pack_fls`) at the paired inputs."""
     nj, n1, n2, no = h[0], h[1], h[2], h[3]
-    tri1 = f[h[4]:h[4] + nj * n1 * 3].reshape((nj, n1, 3))
-    uni1 = f[h[5]:h[5] + 2 * nj].reshape((nj, 2))
-    tri2 = f[h[6]:h[6] + nj * n2 * 3].reshape((nj, n2, 3))
-    uni2 = f[h[7]:h[7] + 2 * nj].reshape((nj, 2))
-    trio = f[h[8]:h[8] + nj * no * 3].reshape((nj, no, 3))
-    unio = f[h[9]:h[9] + 2 * nj].reshape((nj, 2))
-    rules = h[_H:_H + n1 * n2].reshape((n1, n2))
-    p1 = h[_H + n1 * n2:_H + n1 * n2 + nj]
-    p2 = h[_H + n1 * n2 + nj:_H + n1 * n2 + 2 * nj]
-    return evaluate_bank(x1[p1], x2[p2], tri1, uni1, tri2, uni2, trio, unio, rules)
+    p = _H + n1 * n2  # pairings: h[p:p + nj] for input 1, h[p + nj:p + 2 nj] for input 2
+    out = np.empty(nj, np.float64)
+    w = np.empty(_scratch(no, n2), np.float64)
+    for j in range(nj):
+        out[j] = _eval_joint(x1[h[p + j]], x2[h[p + nj + j]], j, f, h, w)
+    return out
