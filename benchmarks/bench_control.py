@@ -2,6 +2,10 @@
 
 - ``control.fuzzy.eval_us``: one FLS evaluation (one joint's FLS 1, a point where four rules fire).
 - ``control.fuzzy.bank3_eval_us``: FLS 1 for all three joints in one call, as a controller uses it.
+- ``control.fls.eval_us``: the compiled kernel alone, one ``fls_eval`` of the FLS 1 bank for the
+  three joints as the fused controllers call it, from a numba loop over 20,000 seeded inputs
+  (tracking errors of a few 10 mrad and rates of a few 0.1 rad/s, so three or four rules fire):
+  median over 31 such loops of the time per call, Python dispatch excluded.
 - ``control.observer.update_us``: one :meth:`DisturbanceObserver.update` on the shipped arm
   (mass matrix and C q̇ + G from Pinocchio included), ``method="exact"``;
   ``control.observer.update_given_model_us``: the same with M and C q̇ + G passed in, as a
@@ -65,6 +69,7 @@ def run() -> dict[str, float]:
     e = np.array([0.013, -0.04, 0.07])
     ed = np.array([-0.07, 0.2, 0.01])
     out |= _stats("control.fuzzy.bank3_eval", _timings_us(lambda: fls1(e, ed)))
+    out["control.fls.eval_us"] = _fls_kernel_us(fls1)
 
     arm = load_arm()
     obs = DisturbanceObserver(arm, alpha=30.0, dt=1e-3)
@@ -87,6 +92,34 @@ def run() -> dict[str, float]:
     out |= _stats("control.interface.records", _timings_us(records))
     out |= _controllers()
     return out
+
+
+def _fls_kernel_us(bank, n: int = _N, loops: int = 31) -> float:
+    """Median time [us] of one compiled ``fls_eval`` of ``bank`` (module docstring)."""
+    from numba import njit
+
+    from hydroarm.control._fuzzy_kernel import fls_eval
+
+    @njit(cache=False)
+    def many(x1, x2, f, h):
+        acc = 0.0
+        for i in range(x1.shape[0]):
+            y = fls_eval(x1[i], x2[i], f, h)
+            acc += y[0] + y[1] + y[2]
+        return acc
+
+    rng = np.random.default_rng(7)
+    x1 = rng.normal(0.0, 0.03, (n, 3))
+    x2 = rng.normal(0.0, 0.15, (n, 3))
+    f, h = bank.kernel_pack
+    many(x1[:10], x2[:10], f, h)  # compiles
+    clock = time.perf_counter_ns
+    per_call = np.empty(loops)
+    for k in range(loops):
+        t0 = clock()
+        many(x1, x2, f, h)
+        per_call[k] = (clock() - t0) / n / 1e3
+    return float(np.median(per_call))
 
 
 def _samples(arm, acts, n: int = _N, dt: float = 1e-3):

@@ -121,18 +121,24 @@ def _centroid_ws(w: np.ndarray, n: int, base: int, ft: np.ndarray, to: int, lo: 
             if not (a < mid < c):
                 continue
             if mid < w[o + 4]:  # rising edge (b > a here)
-                b = w[o + 1]
-                w[lu + nl] = (y0 - a) / (b - a)
-                w[lv + nl] = (y1 - a) / (b - a)
+                g = 1.0 / (w[o + 1] - a)
+                w[lu + nl] = (y0 - a) * g
+                w[lv + nl] = (y1 - a) * g
             elif mid > w[o + 5]:  # falling edge (c > b here)
-                b = w[o + 1]
-                w[lu + nl] = (c - y0) / (c - b)
-                w[lv + nl] = (c - y1) / (c - b)
+                g = 1.0 / (c - w[o + 1])
+                w[lu + nl] = (c - y0) * g
+                w[lv + nl] = (c - y1) * g
             else:
                 w[lu + nl] = w[o + 3]
                 w[lv + nl] = w[o + 3]
             nl += 1
         if nl == 0:
+            y0 = y1
+            continue
+        if nl == 1:
+            da, dm = _piece(y0, y1, w[lu], w[lv])
+            area += da
+            moment += dm
             y0 = y1
             continue
         # upper envelope: start on the highest line at y0 (the steeper on a tie); at fraction t of

@@ -3,10 +3,12 @@ do not fire, against a plain-Python evaluation of every rule of the table with t
 inference and the same exact centroid.
 
 The reference below evaluates all n1 × n2 rules (min for AND, max aggregation), then the exact
-centroid of the piecewise-linear aggregate from every candidate breakpoint, with Python lists
-and ``sorted``. A rule with a zero membership has strength zero and cannot raise the max, so
-the two must agree to the last bit (the same float operations in the same order on the same
-breakpoints); the test allows a few ulps of the output universe in case the compiler reorders.
+centroid of the piecewise-linear aggregate over the output universe from every candidate
+breakpoint (vertices of the clipped sets and every crossing of two of their lines), with Python
+lists and ``sorted``, evaluating the aggregate at each end of a segment from inside it. A rule
+with a zero membership has strength zero and cannot raise the max, so the strengths agree to the
+last bit; the kernel's centroid follows the aggregate's envelope on fewer breakpoints, so the
+two agree up to round-off, a few ulps of the output universe.
 Inputs: random points inside and 30 % beyond the universes, every foot and peak of every set
 (where the set of firing rules changes), the universe edges, ±inf and NaN; banks: the shipped
 FLS 1 and FLS 2 (per-joint universes, crossed pairing) and random banks whose sets overlap
@@ -54,15 +56,12 @@ def ref_strengths(x1, x2, tri1, u1, tri2, u2, rules, n_out):
     return strength
 
 
-def ref_clipped(y, a, b, c, h):
-    if y <= a or y >= c:
-        return h if y == b else 0.0
-    if y == b:
-        m = 1.0
-    elif y < b:
-        m = (y - a) / (b - a)
-    else:
-        m = (c - y) / (c - b)
+def ref_clipped(y, a, b, c, h, side):
+    """min(h, tri(y)) as the limit from the right (side > 0) or the left (side < 0), so that a
+    vertical edge (a == b or b == c) is a jump between two breakpoints."""
+    if (y < a or y >= c) if side > 0 else (y <= a or y > c):
+        return 0.0
+    m = (y - a) / (b - a) if (y < b if side > 0 else y <= b) else (c - y) / (c - b)
     return m if m < h else h
 
 
@@ -92,18 +91,15 @@ def ref_centroid(strength, trio, lo, hi):
                         if lo < y < hi and lu <= y <= hu and lv <= y <= hv:
                             pts.append(y)
     area = moment = 0.0
-    y0 = mu0 = 0.0
-    for q, y1 in enumerate(sorted(pts)):
-        if q > 0 and y1 <= y0:
+    pts = sorted(y for y in pts if lo <= y <= hi)  # the centroid is over the universe only
+    for y0, y1 in zip(pts[:-1], pts[1:]):
+        if y1 <= y0:
             continue
-        if y1 > hi:
-            break
-        mu1 = max(0.0, *(ref_clipped(y1, *trio[k], strength[k]) for k in active))
-        if q > 0:
-            d = y1 - y0
-            area += 0.5 * d * (mu0 + mu1)
-            moment += d * (mu0 * (2.0 * y0 + y1) + mu1 * (y0 + 2.0 * y1)) / 6.0
-        y0, mu0 = y1, mu1
+        mu0 = max(0.0, *(ref_clipped(y0, *trio[k], strength[k], 1) for k in active))
+        mu1 = max(0.0, *(ref_clipped(y1, *trio[k], strength[k], -1) for k in active))
+        d = y1 - y0
+        area += 0.5 * d * (mu0 + mu1)
+        moment += d * (mu0 * (2.0 * y0 + y1) + mu1 * (y0 + 2.0 * y1)) / 6.0
     if area <= 0.0:
         return float("nan")
     return min(max(moment / area, lo), hi)
