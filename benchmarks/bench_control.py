@@ -96,9 +96,8 @@ def run() -> dict[str, float]:
 
 def _fls_kernel_us(bank, n: int = _N, loops: int = 31) -> float:
     """Median time [us] of one compiled ``fls_eval`` of ``bank`` (module docstring)."""
-    from numba import njit
-
     from hydroarm.control._fuzzy_kernel import fls_eval
+    from numba import njit
 
     @njit(cache=False)
     def many(x1, x2, f, h):

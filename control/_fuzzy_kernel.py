@@ -24,13 +24,16 @@ Array layout (one row per joint ``j``; a single system is the case of one row):
 - ``uni1[j] = (lo, hi)``: inputs are clipped to the universe before fuzzification.
 - ``tri2``, ``uni2``: the same for input 2; ``trio``, ``unio`` for the output (no shoulders).
 - ``rules[r1, r2]``: index of the output set of the rule (input-1 set r1 AND input-2 set r2).
+
+The compiled evaluation reads these tables flattened into one float and one int array
+(:func:`pack_fls`; :func:`evaluate_bank` packs its arguments the same way) by offsets, since
+building views and reshapes of them costs more than the inference itself.
 """
 
 from __future__ import annotations
 
 import numpy as np
 from numba import njit
-
 
 _H = 10  # header of the int pack: nj, n1, n2, n_out, then the float offsets of the six tables
 

@@ -61,7 +61,7 @@ def brute_centroid(strength, trio, lo, hi):
     y_ref = 0.5 * (lo + hi)  # moments about the universe's middle: a bound that ignores the offset
     A = M = EA = EM = 0.0
     u = (np.arange(N_CELLS) + 0.5) / N_CELLS
-    for p, q in zip(cuts[:-1], cuts[1:]):
+    for p, q in zip(cuts[:-1], cuts[1:], strict=True):
         L = q - p
         d = L / N_CELLS
         y = p + L * u

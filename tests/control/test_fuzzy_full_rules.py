@@ -92,7 +92,7 @@ def ref_centroid(strength, trio, lo, hi):
                             pts.append(y)
     area = moment = 0.0
     pts = sorted(y for y in pts if lo <= y <= hi)  # the centroid is over the universe only
-    for y0, y1 in zip(pts[:-1], pts[1:]):
+    for y0, y1 in zip(pts[:-1], pts[1:], strict=True):
         if y1 <= y0:
             continue
         mu0 = max(0.0, *(ref_clipped(y0, *trio[k], strength[k], 1) for k in active))
