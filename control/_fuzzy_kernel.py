@@ -71,7 +71,7 @@ def _piece(y0: float, y1: float, m0: float, m1: float) -> tuple[float, float]:
     return 0.5 * d * (m0 + m1), d * (m0 * (2.0 * y0 + y1) + m1 * (y0 + 2.0 * y1)) / 6.0
 
 
-@njit(cache=True, fastmath=False)
+@njit(cache=True, fastmath=False, inline="always")
 def _centroid_ws(w: np.ndarray, n: int, base: int, ft: np.ndarray, to: int, lo: float, hi: float) -> float:
     """Exact centroid of max_k min(w[k], tri_k) over [lo, hi] for the ``n`` strengths ``w[:n]`` and
     the output sets ``tri_k = ft[to + 3 k : to + 3 k + 3]``; NaN if nothing fires.
@@ -205,7 +205,7 @@ def _centroid(strength: np.ndarray, trio: np.ndarray, lo: float, hi: float) -> f
     return _centroid_ws(w, n, n, np.ascontiguousarray(trio).ravel(), 0, lo, hi)
 
 
-@njit(cache=True, fastmath=False)
+@njit(cache=True, fastmath=False, inline="always")
 def _strengths_ws(x1: float, x2: float, j: int, f: np.ndarray, h: np.ndarray, w: np.ndarray) -> None:
     """Strength of each output set of system ``j`` of the packed bank ``f, h`` (:func:`pack_fls`)
     into ``w[:n_out]``: max over its rules of min(μ1, μ2) (Mamdani min/max).
@@ -234,7 +234,7 @@ def _strengths_ws(x1: float, x2: float, j: int, f: np.ndarray, h: np.ndarray, w:
                     w[o] = v
 
 
-@njit(cache=True, fastmath=False)
+@njit(cache=True, fastmath=False, inline="always")
 def _eval_joint(a: float, b: float, j: int, f: np.ndarray, h: np.ndarray, w: np.ndarray) -> float:
     """Output of system ``j`` of the packed bank ``f, h`` at ``(a, b)``; ``w``: scratch
     (:func:`_scratch_size`)."""
