@@ -138,8 +138,25 @@ def _centroid_ws(w: np.ndarray, n: int, base: int, ft: np.ndarray, to: int, lo: 
         if nl == 0:
             y0 = y1
             continue
-        if nl == 1:
-            da, dm = _piece(y0, y1, w[lu], w[lv])
+        if nl <= 2:
+            u0, v0 = w[lu], w[lv]
+            if nl == 2:  # the usual case: two neighbouring sets, at most one crossing
+                u1, v1 = w[lu + 1], w[lv + 1]
+                du = u0 - u1
+                dv = v1 - v0
+                if (du > 0.0 and dv > 0.0) or (du < 0.0 and dv < 0.0):
+                    t = du / (du + dv)
+                    yc = y0 + t * (y1 - y0)
+                    mc = u0 + t * (v0 - u0)
+                    da, dm = _piece(y0, yc, max(u0, u1), mc)
+                    area += da
+                    moment += dm
+                    y0 = yc
+                    u0 = mc
+                else:
+                    u0 = max(u0, u1)
+                v0 = max(v0, v1)
+            da, dm = _piece(y0, y1, u0, v0)
             area += da
             moment += dm
             y0 = y1
