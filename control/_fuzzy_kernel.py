@@ -38,7 +38,7 @@ from numba import njit
 _H = 10  # header of the int pack: nj, n1, n2, n_out, then the float offsets of the six tables
 
 
-@njit(cache=True, fastmath=False)
+@njit(cache=True, fastmath=False, error_model="numpy")
 def _membership(x: float, a: float, b: float, c: float, left_shoulder: bool, right_shoulder: bool) -> float:
     if x == b:
         return 1.0
@@ -57,30 +57,30 @@ def _membership(x: float, a: float, b: float, c: float, left_shoulder: bool, rig
 
 def _scratch_size(n_out: int, n2: int) -> int:
     """Length of the float scratch of one joint's evaluation: strengths, input-2 memberships,
-    vertices (4 per set + 2), parameters of the firing sets (6 each), line ends (2 per set)."""
-    return n_out + n2 + 12 * n_out + 2
+    vertices (4 per set + 2), parameters of the firing sets (7 each), line ends (2 per set)."""
+    return n_out + n2 + 13 * n_out + 2
 
 
 _scratch = njit(cache=True)(_scratch_size)
 
 
-@njit(cache=True, fastmath=False)
+@njit(cache=True, fastmath=False, error_model="numpy")
 def _piece(y0: float, y1: float, m0: float, m1: float) -> tuple[float, float]:
-    """(∫ μ, ∫ y μ) over [y0, y1] of the straight piece from (y0, m0) to (y1, m1)."""
+    """(2 ∫ μ, 6 ∫ y μ) over [y0, y1] of the straight piece from (y0, m0) to (y1, m1)."""
     d = y1 - y0
-    return 0.5 * d * (m0 + m1), d * (m0 * (2.0 * y0 + y1) + m1 * (y0 + 2.0 * y1)) / 6.0
+    return d * (m0 + m1), d * (m0 * (2.0 * y0 + y1) + m1 * (y0 + 2.0 * y1))
 
 
-@njit(cache=True, fastmath=False, inline="always")
+@njit(cache=True, fastmath=False, error_model="numpy", inline="always")
 def _centroid_ws(w: np.ndarray, n: int, base: int, ft: np.ndarray, to: int, lo: float, hi: float) -> float:
     """Exact centroid of max_k min(w[k], tri_k) over [lo, hi] for the ``n`` strengths ``w[:n]`` and
     the output sets ``tri_k = ft[to + 3 k : to + 3 k + 3]``; NaN if nothing fires.
-    ``w[base:base + 12 n + 2]`` is scratch.
+    ``w[base:base + 13 n + 2]`` is scratch.
 
     Flat arrays and offsets rather than views and reshapes, which cost more than the arithmetic."""
-    ps = base + 4 * n + 2  # w[base:ps]: sorted vertices inside (lo, hi); w[ps:ps + 6 n]: (a, b, c, h,
-    lu = ps + 6 * n  # l, r) of each firing set; w[lu:lu + n], w[lv:lv + n]: line values at a
-    lv = lu + n  # segment's ends
+    ps = base + 4 * n + 2  # w[base:ps]: sorted vertices inside (lo, hi); w[ps:ps + 7 n]: (a, c, h, l,
+    lu = ps + 7 * n  # r, 1 / (b - a), 1 / (c - b)) of each firing set; w[lu:lu + n], w[lv:lv + n]:
+    lv = lu + n  # line values at a segment's ends
     na = 0
     top = base  # end of the sorted vertices
     for k in range(n):
@@ -88,15 +88,16 @@ def _centroid_ws(w: np.ndarray, n: int, base: int, ft: np.ndarray, to: int, lo: 
         if not h > 0.0:
             continue
         a, b, c = ft[to + 3 * k], ft[to + 3 * k + 1], ft[to + 3 * k + 2]
-        o = ps + 6 * na
+        o = ps + 7 * na
         w[o] = a
-        w[o + 1] = b
-        w[o + 2] = c
-        w[o + 3] = h
-        w[o + 4] = a + h * (b - a)  # where the rising edge meets the clip level
-        w[o + 5] = c - h * (c - b)  # where the clip level meets the falling edge
+        w[o + 1] = c
+        w[o + 2] = h
+        w[o + 3] = a + h * (b - a)  # where the rising edge meets the clip level
+        w[o + 4] = c - h * (c - b)  # where the clip level meets the falling edge
+        w[o + 5] = 1.0 / (b - a) if b > a else 0.0  # slopes (used only where the edge is not vertical)
+        w[o + 6] = 1.0 / (c - b) if c > b else 0.0
         na += 1
-        for e in (0, 4, 5, 2):  # vertices a, l, r, c
+        for e in (0, 3, 4, 1):  # vertices a, l, r, c
             y = w[o + e]
             if lo < y < hi:  # insertion into the sorted vertices
                 r = top - 1
@@ -118,22 +119,22 @@ def _centroid_ws(w: np.ndarray, n: int, base: int, ft: np.ndarray, to: int, lo: 
         mid = 0.5 * (y0 + y1)
         nl = 0
         for i in range(na):
-            o = ps + 6 * i
+            o = ps + 7 * i
             a = w[o]
-            c = w[o + 2]
+            c = w[o + 1]
             if not (a < mid < c):
                 continue
-            if mid < w[o + 4]:  # rising edge (b > a here)
-                g = 1.0 / (w[o + 1] - a)
+            if mid < w[o + 3]:  # rising edge (b > a here)
+                g = w[o + 5]
                 w[lu + nl] = (y0 - a) * g
                 w[lv + nl] = (y1 - a) * g
-            elif mid > w[o + 5]:  # falling edge (c > b here)
-                g = 1.0 / (c - w[o + 1])
+            elif mid > w[o + 4]:  # falling edge (c > b here)
+                g = w[o + 6]
                 w[lu + nl] = (c - y0) * g
                 w[lv + nl] = (c - y1) * g
             else:
-                w[lu + nl] = w[o + 3]
-                w[lv + nl] = w[o + 3]
+                w[lu + nl] = w[o + 2]
+                w[lv + nl] = w[o + 2]
             nl += 1
         if nl == 0:
             y0 = y1
@@ -203,7 +204,7 @@ def _centroid_ws(w: np.ndarray, n: int, base: int, ft: np.ndarray, to: int, lo: 
         y0 = y1
     if area <= 0.0:
         return np.nan
-    out = moment / area
+    out = moment / (3.0 * area)  # (6 ∫ y μ) / (3 · 2 ∫ μ)
     # round-off can put the centroid an ulp outside the universe; the exact value is inside
     if out < lo:
         out = lo
@@ -212,17 +213,17 @@ def _centroid_ws(w: np.ndarray, n: int, base: int, ft: np.ndarray, to: int, lo: 
     return out
 
 
-@njit(cache=True, fastmath=False)
+@njit(cache=True, fastmath=False, error_model="numpy")
 def _centroid(strength: np.ndarray, trio: np.ndarray, lo: float, hi: float) -> float:
     """Exact centroid of max_k min(strength[k], tri_k) over [lo, hi] (output sets ``trio``, shape
     (n, 3)); NaN if nothing fires. :func:`_centroid_ws` with its own scratch, for tests."""
     n = strength.shape[0]
-    w = np.empty(13 * n + 2, np.float64)
+    w = np.empty(14 * n + 2, np.float64)
     w[:n] = strength
     return _centroid_ws(w, n, n, np.ascontiguousarray(trio).ravel(), 0, lo, hi)
 
 
-@njit(cache=True, fastmath=False, inline="always")
+@njit(cache=True, fastmath=False, error_model="numpy", inline="always")
 def _strengths_ws(x1: float, x2: float, j: int, f: np.ndarray, h: np.ndarray, w: np.ndarray) -> None:
     """Strength of each output set of system ``j`` of the packed bank ``f, h`` (:func:`pack_fls`)
     into ``w[:n_out]``: max over its rules of min(μ1, μ2) (Mamdani min/max).
@@ -251,7 +252,7 @@ def _strengths_ws(x1: float, x2: float, j: int, f: np.ndarray, h: np.ndarray, w:
                     w[o] = v
 
 
-@njit(cache=True, fastmath=False, inline="always")
+@njit(cache=True, fastmath=False, error_model="numpy", inline="always")
 def _eval_joint(a: float, b: float, j: int, f: np.ndarray, h: np.ndarray, w: np.ndarray) -> float:
     """Output of system ``j`` of the packed bank ``f, h`` at ``(a, b)``; ``w``: scratch
     (:func:`_scratch_size`)."""
@@ -263,7 +264,7 @@ def _eval_joint(a: float, b: float, j: int, f: np.ndarray, h: np.ndarray, w: np.
     return _centroid_ws(w, n_out, n_out + h[2], f, h[8] + 3 * n_out * j, f[uo], f[uo + 1])
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _pack(tri1, uni1, tri2, uni2, trio, unio, rules):
     """:func:`pack_fls` in compiled code, with each joint's own inputs (no pairing)."""
     nj, n1, n2, no = tri1.shape[0], tri1.shape[1], tri2.shape[1], trio.shape[1]
@@ -284,7 +285,7 @@ def _pack(tri1, uni1, tri2, uni2, trio, unio, rules):
     return f, h
 
 
-@njit(cache=True, fastmath=False)
+@njit(cache=True, fastmath=False, error_model="numpy")
 def evaluate_bank(x1: np.ndarray, x2: np.ndarray, tri1: np.ndarray, uni1: np.ndarray, tri2: np.ndarray,
                   uni2: np.ndarray, trio: np.ndarray, unio: np.ndarray, rules: np.ndarray) -> np.ndarray:
     """Output of system ``j`` at ``(x1[j], x2[j])`` for every row ``j``; NaN for a NaN input."""
@@ -297,7 +298,7 @@ def evaluate_bank(x1: np.ndarray, x2: np.ndarray, tri1: np.ndarray, uni1: np.nda
     return out
 
 
-@njit(cache=True, fastmath=False)
+@njit(cache=True, fastmath=False, error_model="numpy")
 def strengths_bank(x1: float, x2: float, tri1: np.ndarray, uni1: np.ndarray, tri2: np.ndarray,
                    uni2: np.ndarray, rules: np.ndarray, n_out: int) -> np.ndarray:
     """Output-set strengths of one system (row 0 of the arrays), for inspection and tests."""
@@ -322,7 +323,7 @@ def pack_fls(tri1, uni1, tri2, uni2, trio, unio, rules, pair1, pair2) -> tuple[n
     return np.concatenate([a.ravel() for a in tables]), ints
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def fls_eval(x1, x2, f, h):
     """evaluate_bank of a packed bank (:func:`pack_fls`) at the paired inputs."""
     nj, n1, n2, no = h[0], h[1], h[2], h[3]
