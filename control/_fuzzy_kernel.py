@@ -13,9 +13,11 @@ jumping each time to the line it meets first, and integrates each straight piece
     ∫ μ dy  = Σ Δ (μ0 + μ1) / 2,      ∫ y μ dy = Σ Δ [μ0 (2 y0 + y1) + μ1 (y0 + 2 y1)] / 6.
 
 Lines are evaluated at the segment ends from the inside, so a vertical edge (``a == b`` or
-``b == c``) is a jump, not a ramp. The result is exact up to round-off (a few ulps of the output
-universe). Scratch for the vertices and lines is allocated once per bank evaluation, not per
-joint; with the usual partition (neighbouring sets overlap) each segment holds at most two lines.
+``b == c``) is a jump, not a ramp; parts of sets beyond the universe do not count. The result is
+exact up to round-off (a few ulps of the output universe). With the usual partition (each set
+overlaps only its neighbours) a segment holds at most two lines, which meet at most once: that
+case is done in closed form. Scratch for the vertices and lines is allocated once per bank
+evaluation, not per joint.
 
 Array layout (one row per joint ``j``; a single system is the case of one row):
 
