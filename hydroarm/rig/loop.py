@@ -6,7 +6,10 @@ deadline ``t0 + k·T`` (:class:`~hydroarm.rig.timing.Pacer`; no drift), waiting 
 spin the last 0.2 [ms], the default — or ``"spin"``, a dedicated core). Each period:
 
 1. wait for the deadline (``clock = "wall"``), or for the rig's next sample (``"rig"``: the read
-   blocks on the hardware clock), or not at all (``"simulated"`` without ``realtime``);
+   blocks on the hardware clock), or not at all (``"simulated"`` without ``realtime``); with
+   ``pacing.rehearse_s`` the wait rehearses steps 3–4 that long before the deadline, on the last
+   period's measurement with the controller's and the monitor's state put back after it (for a
+   compiled step only), so that the real step finds the CPU's caches warm;
 2. read the rig (on a wall clock :meth:`~hydroarm.rig.base.Rig.read_before` the next deadline:
    a virtual rig's state that has not arrived yet is waited for, up to shortly before it);
 3. ``controller.update(t_k, measurement, reference_k)``, through the
@@ -247,6 +250,17 @@ def run_loop(rig, controller, reference, *, rate_hz: float = 1000.0, duration: f
         raise
     c = layout  # short alias in the hot loop
     control = compiled.run if compiled is not None else ControlStep(controller, layout).run
+    # the rehearsal inside the wait: the compiled step and the safety check on the last period's
+    # measurement, state put back, so the step after the deadline finds warm caches
+    last = [None, None, np.zeros(3)]  # measurement, reference, command of the last period
+
+    def rehearse() -> None:
+        if last[0] is not None:
+            compiled.rehearse(last[0], last[1])
+            monitor.rehearse(last[0], last[1], last[2])
+
+    rehearsal = rehearse if compiled is not None and pacing.rehearse_s > 0.0 else None
+    lead = pacing.rehearse_s
     truth_state = getattr(rig, "truth_state", None)
     wake_a = np.zeros(N)
     late_a = np.zeros(N)
@@ -281,7 +295,7 @@ def run_loop(rig, controller, reference, *, rate_hz: float = 1000.0, duration: f
                 ref = ref_at(k)
                 skipped = 0
                 if paced:
-                    wake = pacer.wait(k)
+                    wake = pacer.wait(k, rehearsal, lead)
                     behind = int((wake - pacer.deadline(k)) // T)
                     if behind >= 1 and catch_up:
                         pass  # a simulated rig's time is its own: run late (counted as missed below)
@@ -311,6 +325,7 @@ def run_loop(rig, controller, reference, *, rate_hz: float = 1000.0, duration: f
                 u_ctrl = control(r, tk, m, ref)  # the controller, its command and diagnostics into the row
                 u = monitor.check(m, ref, u_ctrl)
                 t_comp = time.perf_counter()
+                last[0], last[1], last[2] = m, ref, u_ctrl
                 if u is None:
                     rig.safe_stop()
                     status, reason = "stopped", f"{monitor.reason} at t = {tk:.3f} [s]"

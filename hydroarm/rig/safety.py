@@ -212,6 +212,7 @@ class SafetyMonitor:
                                     [limits.pressure_max, limits.voltage_limit, self._du, START_MARGIN]])
         self._st = np.zeros(N_ST)
         self._out = np.zeros(3)
+        self._saved, self._spare = np.zeros(N_ST), np.zeros(3)  # for rehearse
         self.reset()
 
     def reset(self) -> None:
@@ -274,6 +275,14 @@ class SafetyMonitor:
             self.reason = self._reason(code, m.q, m.qd, m.p, ref.q_d)
             return None
         return self._out.copy()
+
+    def rehearse(self, m, ref, u) -> None:
+        """:meth:`check` with the monitor's state put back after it: nothing changes but the CPU's
+        caches (a real-time loop runs it just before its deadline)."""
+        saved = self._saved
+        saved[...] = self._st
+        _check(m.q, m.qd, m.p, ref.q_d, u, self._lim, self._st, self._spare)
+        self._st[...] = saved
 
     def stats(self) -> dict:
         return {"slew_limited_samples": self.slew_limited, "clamped_samples": self.clamped}

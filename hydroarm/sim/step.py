@@ -206,8 +206,22 @@ class CompiledControlStep:
                 fail(status, t, measurement, reference)
             return u
 
+        saved_work, saved_rec, spare_row = np.empty_like(work), np.empty_like(rec), np.zeros(layout.width)
+
+        def rehearse(measurement, reference, _step=step_period):
+            saved_work[...] = work
+            saved_rec[...] = rec
+            _step(spare_row, measurement.q, measurement.qd, measurement.p, reference.q_d, reference.qd_d,
+                  reference.qdd_d, par, ipar, work, rec)
+            work[...] = saved_work
+            rec[...] = saved_rec
+
         #: ``run(row, t, measurement, reference) -> u``, the same as calling the step
         self.run = run
+        #: ``rehearse(measurement, reference)``: the same call on a spare row, the controller's
+        #: state put back after it, so nothing changes but the CPU's caches and branch predictors
+        #: (a real-time loop runs it just before its deadline: :meth:`hydroarm.rig.Pacer.wait`)
+        self.rehearse = rehearse
 
     def __call__(self, row: np.ndarray, t: float, measurement, reference) -> np.ndarray:
         return self.run(row, t, measurement, reference)

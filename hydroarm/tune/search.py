@@ -1,14 +1,14 @@
 """The search: Optuna's TPE over the tuned gains, each trial scored over the study's cases.
 
 Each trial runs the study's cases with the trial's gains through the study engine's worker
-(:func:`hydroarm.study.engine.run_one`, after :func:`~hydroarm.study.engine.init_worker`) on a
-pool that lives for the whole search: in this process (``jobs = 1``), a local process pool, or
-Ray tasks on a cluster (:func:`hydroarm.study.engine.ray_rows`). Cases run hardest first (by past trials: divergences, then the metric relative to each
-trial's worst), ``jobs`` at a time; the results are read in that order and the trial stops at the
-first diverged case (``objective.prune``) or, for the worst-case statistic, as soon as its worst
-case so far is above the best objective found (``objective.bound_prune``: it cannot win). Runs
-past the stopping point in the same batch are discarded, so the trial's outcome — and the search —
-is the same for any number of workers.
+(:func:`hydroarm.study.engine.run_one`, after :func:`~hydroarm.study.engine.init_worker`) on a pool
+that lives for the whole search: in this process (``jobs = 1``), a local process pool, or Ray tasks
+on a cluster (:func:`hydroarm.study.engine.ray_rows`). Cases run hardest first (by past trials:
+divergences, then the metric relative to each trial's worst), ``jobs`` at a time; the results are
+read in that order and the trial stops at the first diverged case (``objective.prune``) or, for the
+worst-case statistic, as soon as its worst case so far is above the best objective found
+(``objective.bound_prune``: it cannot win). Runs past the stopping point in the same batch are
+discarded, so the trial's outcome — and the search — is the same for any number of workers.
 
 The study lives in Optuna's storage on disk (``optuna.db``, SQLite): a rerun continues to the
 file's ``trials``; a trial left running by a crash is marked failed and not counted. The sampler

@@ -262,3 +262,27 @@ def test_a_user_controller_runs_through_control_step(exp, monkeypatch):
     rep = run_loop(SimRig(exp), ConstantCommand(1e-3, [0.1, -0.2, 0.05]), Reference.hold(exp.initial.q),
                    duration=0.05, limits=loose_limits())
     assert rep.status == "completed" and rep.samples == 50 and not calls
+
+
+def test_the_wait_rehearses_the_compiled_step_and_the_run_logs_the_same(monkeypatch, tmp_path, paper_arm):
+    """pacing.rehearse_s: the loop rehearses its compiled step inside the wait of (nearly) every
+    period, and the log is bit for bit that of the same run without rehearsals."""
+    from hydroarm.rig.timing import Pacing
+
+    sc = load_scenario(EXP, {"duration": 0.3, "controller.name": "afbsmc"})
+    ref = reference_table(sc.reference, 1000.0, 0.3, paper_arm, np.asarray(sc.initial.q))
+    calls = _spy_compiled_steps(monkeypatch)
+    logs = {}
+    for label, lead in (("plain", 0.0), ("rehearsed", 2e-4)):
+        n0 = len(calls)
+        rep = run_loop(SimRig(sc), build_rig_controller(sc, "afbsmc", 1000.0), ref, duration=0.3,
+                       log_dir=tmp_path / label, scenario=sc, warmup=5, realtime=True, handle_signals=False,
+                       pacing=Pacing("hybrid", spin_s=5e-4, rehearse_s=lead))
+        assert rep.status == "completed"
+        logs[label] = (load_result(tmp_path / label), len(calls) - n0)
+    (a, n_plain), (b, n_rehearsed) = logs["plain"], logs["rehearsed"]
+    assert n_plain == 300 + 5
+    assert n_rehearsed - n_plain >= 150  # rehearsed in most periods (a stalled VM skips a few)
+    for key in a.series:
+        if key not in ("wake_late_s", "compute_s", "cycle_s"):
+            assert np.array_equal(a.series[key], b.series[key]), key

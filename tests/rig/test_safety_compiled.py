@@ -195,3 +195,36 @@ def test_a_start_outside_the_limits_follows_the_joint_inward_as_the_plain_checks
         m = unchecked_measurement(0.0, v, True)
         assert mon.check_measurement(m.q, m.qd, m.p, m.q) == plain.check_measurement(m.q, m.qd, m.p, m.q)
         assert plain._hi_now == mon._st[3:6].tolist()
+
+
+def test_a_rehearsal_of_the_monitor_changes_nothing():
+    """rehearse() between checks, with other values (one of them breaching), leaves every command,
+    reason, limit in force and count of the same checks without it."""
+    from hydroarm.rig.safety import SafetyLimits, SafetyMonitor
+
+    limits = SafetyLimits.default()
+    a, b = SafetyMonitor(limits, 1e-3), SafetyMonitor(limits, 1e-3)
+    rng = np.random.default_rng(3)
+    mid = 0.5 * (limits.lower + limits.upper)
+
+    class M:
+        def __init__(self, q, qd, p):
+            self.q, self.qd, self.p = q, qd, p
+
+    class R:
+        def __init__(self, q_d):
+            self.q_d = q_d
+
+    b.rehearse(M(mid + 0.05, np.zeros(3), np.full(6, 1e6)), R(mid), np.full(3, 20.0))  # before the first check
+    for k in range(300):
+        q = mid + rng.normal(0, [0.02, 0.05, 0.03])
+        m, r = M(q, rng.normal(0, [0.1, 0.3, 0.2], 3), rng.uniform(1e5, 1e7, 6)), R(q + rng.normal(0, 1e-3, 3))
+        u = rng.normal(0, [3.0, 8.0, 5.0])
+        big = M(q + 10.0 * (k % 2), np.full(3, 50.0), np.full(6, 1e9))  # breaches: must not stick
+        b.rehearse(big, r, u * 10.0)
+        ua, ub = a.check(m, r, u), b.check(m, r, u)
+        assert (ua is None) == (ub is None) and a.reason == b.reason, k
+        if ua is not None:
+            assert np.array_equal(ua, ub), k
+        assert np.array_equal(a._st, b._st), k
+    assert a.stats() == b.stats() and a.stats()["slew_limited_samples"] > 0

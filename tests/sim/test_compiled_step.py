@@ -173,3 +173,25 @@ def test_user_controllers_and_changed_laws_keep_control_step(monkeypatch):
     # the rule is the simulator's compiled loop's
     assert _loop.loop_kernel_of(LouderStep(*args)) is None
     assert _loop.loop_kernel_of(Renamed(*args))[0] == _loop.KINDS["fbsmc"]
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_a_rehearsal_changes_nothing_but_the_caches(name, samples):
+    """Rehearsals between the periods (on other measurements, as a real-time loop runs them
+    before its deadlines) leave the rows, the commands and the controller's state bit for bit
+    those of the same run without them."""
+    layout = Layout(LOG_COLUMNS)
+    plain_ctrl, rehearsed_ctrl = _pair(name)
+    plain, rehearsed = compiled_control_step(plain_ctrl, layout), compiled_control_step(rehearsed_ctrl, layout)
+    rows_a, rows_b = np.zeros((N, layout.width)), np.zeros((N, layout.width))
+    for k, (t, m, r) in enumerate(samples):
+        if k:
+            _, m_other, r_other = samples[(7 * k) % N]
+            rehearsed.rehearse(m_other, r_other)
+        u_a = np.array(plain.run(rows_a[k], t, m, r))
+        u_b = np.array(rehearsed.run(rows_b[k], t, m, r))
+        assert np.array_equal(u_a, u_b), k
+    assert np.array_equal(rows_a, rows_b)
+    for key, v in _states(plain_ctrl).items():
+        assert np.array_equal(_states(rehearsed_ctrl)[key], v), key
+    assert np.abs(rows_a[:, layout["u"]]).max() > 0.1
