@@ -45,6 +45,7 @@ KERNEL_FILES: tuple[str, ...] = (
     "hydroarm.control.observer",
     "hydroarm.control.pid",
     "hydroarm.gym._batch",
+    "hydroarm.rig.safety",
     "hydroarm.sim._dopri",
     "hydroarm.sim._loop",
     "hydroarm.sensors",
