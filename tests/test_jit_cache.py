@@ -56,7 +56,9 @@ def test_configure_keeps_a_users_folder_and_sets_its_own_otherwise(tmp_path, mon
 
     monkeypatch.setattr(config, "CACHE_DIR", config.CACHE_DIR)  # restored after the test
     monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "mine"))
-    monkeypatch.delenv("HYDROARM_NUMBA_CACHE_DIR", raising=False)
+    # set, then removed, so that monkeypatch restores it (or its absence) after configure() set it
+    monkeypatch.setenv("HYDROARM_NUMBA_CACHE_DIR", "")
+    monkeypatch.delenv("HYDROARM_NUMBA_CACHE_DIR")
     assert _jit_cache.configure() is None
     monkeypatch.delenv("NUMBA_CACHE_DIR")
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
