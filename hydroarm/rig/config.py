@@ -246,9 +246,10 @@ class PacingSection:
                       doc="sleep (shares the CPU), hybrid (sleep, then spin the last spin_ms), spin (a dedicated "
                           "core: affinity, SCHED_FIFO, locked memory where the OS allows)")
     spin_ms: float = field(0.2, ge=0.0, le=100.0, unit="ms", doc="hybrid: spin this long before each deadline")
-    yield_us: float = field(50.0, ge=0.0, le=500.0, unit="us",
+    yield_us: float = field(100.0, ge=0.0, le=500.0, unit="us",
                             doc="spin: CPU time given back each period (ordinary tasks on the core run then "
-                                "instead of in one ~50 ms block a second)")
+                                "instead of in one ~50 ms block a second); at least twice the 5 % real-time "
+                                "throttling keeps, or the loop still stops for milliseconds once a second")
     cpu: int = field(-1, ge=-1, le=4095, doc="spin: the CPU the loop is pinned to (-1: the last one it may use)")
     rt_priority: int = field(50, ge=0, le=99, doc="spin: SCHED_FIFO priority where allowed (0: normal scheduler)")
     lock_memory: bool = field(True, doc="spin: lock the process's memory (mlockall) where allowed")

@@ -276,7 +276,7 @@ def run_loop(rig, controller, reference, *, rate_hz: float = 1000.0, duration: f
     gc_was_enabled = gc.isenabled()
     gc.collect()
     gc.disable()
-    paced_by = engage_pacing(pacing, rt_priority)  # affinity, scheduler, memory lock: restored below
+    paced_by = engage_pacing(pacing, rt_priority, T)  # affinity, scheduler, memory lock: restored below
     pacer = replace(pacing, mode=paced_by.mode).pacer(T)
     wall_read = paced and not rig_paced and rig.clock == "wall"
     phase = None

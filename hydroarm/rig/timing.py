@@ -17,7 +17,10 @@ absolute, so lateness never accumulates into drift.
   OS allows, and busy-waits the whole period except a slice of ``yield_s`` it gives back each
   period. (Linux keeps 5 % of every second for ordinary tasks on a CPU a real-time thread
   holds: a thread that never sleeps loses one ~50 [ms] block a second; a slice every period
-  lets those tasks run without it.) Costs one core.
+  lets those tasks run without it. The slice must be well above that 5 %: the kernel's own work
+  on the loop's behalf is charged to the loop too, and a loop that gives back only 5 % still
+  runs out of its budget near the end of some seconds and is stopped for milliseconds. Hence
+  the default 100 [us] of 1 [ms], twice the reserve.) Costs one core.
 
 :func:`engage_pacing` applies a mode to the calling thread and returns a :class:`PacingState`
 that says what the OS granted, one line each, and which mode ran: spin falls back to hybrid
@@ -37,7 +40,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 __all__ = ["PACING_MODES", "Pacer", "Pacing", "PacingState", "engage_pacing", "realtime_priority",
-           "reduce_timer_slack", "rt_throttling", "timing_summary"]
+           "reduce_timer_slack", "rt_throttling", "timing_summary", "yield_shortfall"]
 
 PACING_MODES = ("sleep", "hybrid", "spin")
 
@@ -139,7 +142,7 @@ class Pacing:
 
     mode: str = "hybrid"
     spin_s: float = 2e-4
-    yield_s: float = 5e-5
+    yield_s: float = 1e-4
     cpu: int = -1
     rt_priority: int = 0
     lock_memory: bool = True
@@ -259,10 +262,7 @@ class PacingState:
         return "; ".join([head, *self.notes])
 
 
-def rt_throttling(sysctl: str = "/proc/sys/kernel") -> str | None:
-    """Linux's real-time throttling in words (``"sched_rt_runtime_us = 950000 of 1000000"``), or
-    None when it is off (``-1``) or not known: a SCHED_FIFO thread that never sleeps is stopped
-    for the rest of each ``sched_rt_period_us`` once it has run ``sched_rt_runtime_us`` of it."""
+def _rt_budget(sysctl: str) -> tuple[int, int] | None:
     try:
         with open(os.path.join(sysctl, "sched_rt_runtime_us")) as f:
             runtime = int(f.read())
@@ -272,7 +272,40 @@ def rt_throttling(sysctl: str = "/proc/sys/kernel") -> str | None:
         return None
     if runtime < 0 or runtime >= period:
         return None
-    return f"sched_rt_runtime_us = {runtime} of {period}"
+    return runtime, period
+
+
+def rt_throttling(sysctl: str = "/proc/sys/kernel") -> str | None:
+    """Linux's real-time throttling in words (``"sched_rt_runtime_us = 950000 of 1000000"``), or
+    None when it is off (``-1``) or not known: a SCHED_FIFO thread that never sleeps is stopped
+    for the rest of each ``sched_rt_period_us`` once it has run ``sched_rt_runtime_us`` of it."""
+    budget = _rt_budget(sysctl)
+    return None if budget is None else f"sched_rt_runtime_us = {budget[0]} of {budget[1]}"
+
+
+#: the spin mode's yield should give back at least this many times the share of each period that
+#: real-time throttling keeps (on this project's VM, 50 [us] of 1 [ms] — 1× — let the loop run out
+#: of its budget and be stopped for 1.5–7 [ms] once a second in about half the runs; 100 [us] — 2× —
+#: never did in the runs that followed: docs/rig.md, "Pacing")
+YIELD_OVER_RESERVE = 2.0
+
+
+def yield_shortfall(yield_s: float, period: float, sysctl: str = "/proc/sys/kernel") -> str | None:
+    """Why a spin loop's ``yield_s`` per ``period`` [s] is too small a slice under Linux's
+    real-time throttling (less than :data:`YIELD_OVER_RESERVE` times the share it keeps), or None
+    (enough, no yield at all — a separate case — or no throttling)."""
+    budget = _rt_budget(sysctl)
+    if budget is None or yield_s <= 0.0 or not period > 0.0:
+        return None
+    reserve = 1.0 - budget[0] / budget[1]
+    need = YIELD_OVER_RESERVE * reserve * period
+    if yield_s >= need * (1.0 - 1e-9):
+        return None
+    return (f"pacing.yield_us = {yield_s * 1e6:g} gives back {100.0 * yield_s / period:.1f} % of each "
+            f"{period * 1e3:g} [ms] period, too little above the {100.0 * reserve:.1f} % real-time throttling "
+            f"keeps (sched_rt_runtime_us = {budget[0]} of {budget[1]}): with the kernel's work charged to it the "
+            f"loop can run out of its budget and stop for milliseconds about once a second; "
+            f"give back {need * 1e6:.0f} [us] or more")
 
 
 def _current_sched():
@@ -282,11 +315,13 @@ def _current_sched():
         return None
 
 
-def engage_pacing(pacing: Pacing, rt_priority: int | None = None) -> PacingState:
+def engage_pacing(pacing: Pacing, rt_priority: int | None = None, period: float | None = None) -> PacingState:
     """Apply ``pacing`` to the calling thread (module docstring). ``rt_priority`` (1–99)
     asks for SCHED_FIFO in any mode (``--rt-priority``); else the spin mode's own
     ``pacing.rt_priority`` applies. Refusals are notes; spin falls back to hybrid when no CPU
-    can be given to the loop (fewer than two usable CPUs, the CPU not usable, affinity refused)."""
+    can be given to the loop (fewer than two usable CPUs, the CPU not usable, affinity refused).
+    ``period`` [s]: the loop's period, to check the spin mode's yield against real-time
+    throttling (:func:`yield_shortfall`; a note when it is too small)."""
     st = PacingState(requested=pacing.mode, mode=pacing.mode)
     if pacing.mode == "spin":
         try:
@@ -323,6 +358,10 @@ def engage_pacing(pacing: Pacing, rt_priority: int | None = None) -> PacingState
             if throttle is not None:
                 st.notes.append(f"SCHED_FIFO without a yield (pacing.yield_us = 0) under real-time throttling "
                                 f"({throttle}): the loop loses one block of ~50 [ms] a second")
+        elif st._sched is not None and st.mode == "spin" and period is not None:
+            short = yield_shortfall(pacing.yield_s, period)
+            if short is not None:
+                st.notes.append(short)
     if st.mode == "spin" and pacing.lock_memory:
         why = _lock_memory()
         if why is None:

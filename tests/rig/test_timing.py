@@ -112,6 +112,41 @@ def test_rt_throttling_is_read_from_the_kernel_settings(tmp_path):
     assert rt_throttling(str(tmp_path / "missing")) is None
 
 
+def test_a_yield_too_close_to_the_throttling_reserve_is_named(tmp_path):
+    """The spin mode's slice against the share real-time throttling keeps: a note below twice the
+    reserve (whatever the period and the budget), none at or above it, none without throttling."""
+    from hydroarm.rig.timing import YIELD_OVER_RESERVE, yield_shortfall
+
+    for runtime_us, rt_period_us, period in [(950000, 1000000, 1e-3), (450000, 500000, 2e-3), (980000, 1000000, 5e-4)]:
+        (tmp_path / "sched_rt_period_us").write_text(f"{rt_period_us}\n")
+        (tmp_path / "sched_rt_runtime_us").write_text(f"{runtime_us}\n")
+        need = YIELD_OVER_RESERVE * (1.0 - runtime_us / rt_period_us) * period  # [s]
+        short = yield_shortfall(0.6 * need, period, str(tmp_path))
+        assert short is not None and f"give back {need * 1e6:.0f} [us] or more" in short
+        assert f"{100.0 * 0.6 * need / period:.1f} % of each {period * 1e3:g} [ms] period" in short
+        assert f"sched_rt_runtime_us = {runtime_us} of {rt_period_us}" in short
+        assert yield_shortfall(0.99 * need, period, str(tmp_path)) is not None
+        assert yield_shortfall(need, period, str(tmp_path)) is None
+        assert yield_shortfall(1.5 * need, period, str(tmp_path)) is None
+        assert yield_shortfall(0.0, period, str(tmp_path)) is None  # no yield: the other note's case
+    (tmp_path / "sched_rt_runtime_us").write_text("-1\n")  # throttling off: any slice will do
+    assert yield_shortfall(1e-6, 1e-3, str(tmp_path)) is None
+    assert yield_shortfall(1e-6, 1e-3, str(tmp_path / "missing")) is None
+
+
+def test_the_shipped_spin_files_give_back_enough_under_the_default_throttling(tmp_path):
+    from hydroarm.rig import load_rig_config
+    from hydroarm.rig.timing import Pacing, yield_shortfall
+
+    (tmp_path / "sched_rt_period_us").write_text("1000000\n")
+    (tmp_path / "sched_rt_runtime_us").write_text("950000\n")  # Linux's default
+    for name in ("virtual", "bench"):
+        cfg = load_rig_config(name)
+        assert cfg.pacing.mode == "spin"
+        assert yield_shortfall(cfg.pacing.to_pacing().yield_s, 1.0 / cfg.rate_hz, str(tmp_path)) is None, name
+    assert yield_shortfall(Pacing("spin").yield_s, 1e-3, str(tmp_path)) is None
+
+
 @needs_affinity
 def test_spin_without_a_yield_under_fifo_says_what_throttling_costs():
     from hydroarm.rig.timing import Pacing, engage_pacing, rt_throttling
@@ -125,9 +160,18 @@ def test_spin_without_a_yield_under_fifo_says_what_throttling_costs():
         assert warned == (fifo and rt_throttling() is not None)
     finally:
         st.restore()
-    st = engage_pacing(Pacing("spin", yield_s=5e-5, rt_priority=10, lock_memory=False))
+    st = engage_pacing(Pacing("spin", yield_s=1e-4, rt_priority=10, lock_memory=False), period=1e-3)
     try:
         assert not any("loses one block" in n for n in st.notes)  # a yield each period: no block lost
+        assert not any("yield_us" in n for n in st.notes)  # and enough of one
+    finally:
+        st.restore()
+    st = engage_pacing(Pacing("spin", yield_s=5e-5, rt_priority=10, lock_memory=False), period=1e-3)
+    try:
+        fifo = st.scheduler.startswith("SCHED_FIFO")
+        warned = any("pacing.yield_us = 50 gives back 5.0 % of each 1 [ms] period" in n for n in st.notes)
+        throttle = rt_throttling()
+        assert warned == (fifo and throttle is not None and throttle.startswith("sched_rt_runtime_us = 950000 of"))
     finally:
         st.restore()
 
