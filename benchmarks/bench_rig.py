@@ -51,7 +51,7 @@ import numpy as np
 SCENARIO = "paper-exp-sine-noload"
 DURATION = float(os.environ.get("HYDROARM_BENCH_RIG_S", "20"))  # [s]
 # the virtual rig's process stands in for the DAQ's hardware clock: SCHED_FIFO where allowed
-VIRTUAL_ARGS = tuple(os.environ.get("HYDROARM_BENCH_RIG_VIRTUAL", "--rt-priority 40").split())
+VIRTUAL_ARGS = tuple(os.environ.get("HYDROARM_BENCH_RIG_VIRTUAL", "--rt-priority 40 --pacing spin").split())
 
 
 def _start_virtual():

@@ -55,6 +55,19 @@ def test_rig_virtual_rejects_out_of_range_options(capsys, option, value, needle)
     assert "serving" not in out  # nothing was started
 
 
+@pytest.mark.parametrize("argv, needles", [
+    (("--pacing", "fast"), ("argument --pacing", "invalid choice: 'fast'")),
+    (("--pacing", "spin", "--yield-us", "700"), ("virtual rig yield must be in [0, 500] [us] (half a period), got 700",)),
+    (("--pacing", "spin", "--yield-us", "-1"), ("virtual rig yield must be in [0, 500] [us]", "got -1 [us]")),
+    (("--pacing", "spin", "--yield-us", "nan"), ("virtual rig yield must be in [0, 500] [us]", "got nan [us]")),
+    (("--rate", "500", "--yield-us", "1500"), ("virtual rig yield must be in [0, 1000] [us] (half a period)",)),
+])
+def test_rig_virtual_rejects_a_bad_pacing(capsys, argv, needles):
+    code, out, err = _cli(capsys, "rig", "virtual", "--port", "0", "--duration", "1", *argv)
+    _one_line_error(code, err, *needles)
+    assert "serving" not in out  # nothing was started
+
+
 @pytest.mark.parametrize("option, value, needle", [
     ("--duration", "-1", "finite number > 0, got '-1'"),
     ("--rt-priority", "200", "SCHED_FIFO priority 1..99, got 200"),

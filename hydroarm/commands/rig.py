@@ -53,6 +53,11 @@ def add_parser(sub) -> None:
                         "(default: the scenario's initial state)")
     v.add_argument("--rt-priority", type=rt_priority_arg, default=None, metavar="N",
                    help="run under the SCHED_FIFO real-time scheduler at priority N (1-99) where allowed")
+    v.add_argument("--pacing", choices=("hybrid", "spin"), default="hybrid",
+                   help="how the rig waits for its periods: hybrid (sleep, then spin the last 0.2 ms; shares "
+                        "its CPU; default) or spin (keeps its CPU, as a hardware clock is never late)")
+    v.add_argument("--yield-us", type=float, default=100.0, metavar="US",
+                   help="spin: CPU time given back each period (default 100)")
 
     r = rs.add_parser("run", help="run a scenario's controller on a rig, in real time")
     r.add_argument("rig_toml", metavar="RIG_TOML", help="rig TOML file, or a shipped config: bench, virtual, sim")
@@ -101,7 +106,7 @@ def _virtual(args) -> int:
     faults = FaultInjection(drop=args.drop, stall_ms=args.stall_ms, stall_every_s=args.stall_every, seed=args.seed)
     serve_virtual(args.port, args.scenario, args.duration, rate_hz=args.rate, hold_ms=args.hold_ms, faults=faults,
                   overrides=_overrides(args.set), start_at_limits=args.start_at_limits, rt_priority=args.rt_priority,
-                  announce=lambda s: print(s, flush=True))
+                  pacing=args.pacing, yield_us=args.yield_us, announce=lambda s: print(s, flush=True))
     return 0
 
 

@@ -22,6 +22,14 @@ loop's fault tests. Every run is bounded by ``duration`` or a stop signal.
 On a machine with two or more CPUs the rig keeps off the last one (:func:`keep_off_loop_cpu`):
 that is the core a ``spin``-paced loop takes by default (``pacing.cpu = -1``), where an
 ordinary process gets only the slices the loop gives back and its states would arrive late.
+
+The rig waits for its periods in one of two ways (``pacing``, ``hydroarm rig virtual --pacing``):
+``"hybrid"`` (default) sleeps until 0.2 [ms] before each period and spins the rest, and shares
+its CPU; ``"spin"`` busy-waits the whole period but for ``yield_s`` (100 [us]) it gives back each
+period, as a hardware sample clock would not be late. On a shared VM a sleeping rig's wake-up is
+late by more than a period whenever another process (here the machine's own agent, about once a
+second) runs on its CPU in the meantime, and the loop then reads no state in that period (a
+stale read); a spinning rig keeps its CPU and meets its periods (docs/rig.md, "Timing").
 """
 
 from __future__ import annotations
@@ -42,12 +50,14 @@ from hydroarm.rig.sim_rig import BenchModel
 from hydroarm.rig.timing import Pacer
 from hydroarm.rig.udp import check_loopback
 
-__all__ = ["DEFAULT_PORT", "DEFAULT_SCENARIO", "FaultInjection", "VirtualRig", "keep_off_loop_cpu", "serve_virtual"]
+__all__ = ["DEFAULT_PORT", "DEFAULT_SCENARIO", "RIG_PACING", "FaultInjection", "VirtualRig", "check_rig_pacing",
+           "keep_off_loop_cpu", "serve_virtual"]
 
 DEFAULT_PORT = 15700
 DEFAULT_SCENARIO = "paper-exp-sine-noload"
 _MAX_CATCH_UP = 10  # [periods] the plant is stepped at most this many extra times to catch up
 _RECV_PER_PERIOD = 64
+RIG_PACING = ("hybrid", "spin")  # how the rig waits for its periods (module docstring)
 
 
 @dataclass(frozen=True)
@@ -92,6 +102,16 @@ def keep_off_loop_cpu() -> tuple[str, set | None]:
     return f"CPUs {sorted(keep)}", set(allowed)
 
 
+def check_rig_pacing(pacing: str, yield_s: float, period: float) -> None:
+    """A :class:`~hydroarm.errors.ParameterError` naming the bad value unless ``pacing`` is one of
+    :data:`RIG_PACING` and ``yield_s`` [s] lies in [0, half the ``period``]."""
+    if pacing not in RIG_PACING:
+        raise ParameterError(f"virtual rig pacing {pacing!r} is not one of {', '.join(RIG_PACING)}")
+    if not (math.isfinite(yield_s) and 0.0 <= yield_s <= 0.5 * period):
+        raise ParameterError(f"virtual rig yield must be in [0, {0.5 * period * 1e6:g}] [us] (half a period), "
+                             f"got {yield_s * 1e6:g} [us]")
+
+
 class VirtualRig:
     """The bench of ``scenario`` served on ``host:port`` (port 0: any free port, see :attr:`port`)."""
 
@@ -128,15 +148,25 @@ class VirtualRig:
         self.close()
 
     def serve(self, duration: float | None = None, stop_event=None, handle_signals: bool = False,
-              rt_priority: int | None = None) -> dict:
+              rt_priority: int | None = None, pacing: str = "hybrid", yield_s: float = 1e-4) -> dict:
         """Run until ``duration`` [s] of wall time, ``stop_event``, or (with ``handle_signals``)
-        SIGINT/SIGTERM. ``rt_priority``: ask for SCHED_FIFO at this priority. Returns counters
-        (periods, commands, drops, stalls, overruns, ...)."""
-        from hydroarm.rig.timing import realtime_priority
+        SIGINT/SIGTERM. ``rt_priority``: ask for SCHED_FIFO at this priority; ``pacing``: one of
+        :data:`RIG_PACING`, with ``yield_s`` [s] given back each period by ``"spin"``. Returns
+        counters (periods, commands, drops, stalls, overruns, ...) and how it ran (``pacing``,
+        ``scheduler``, ``cpus``, ``notes``, the serving thread's ``cpu_s``)."""
+        from hydroarm.rig.timing import realtime_priority, yield_shortfall
 
+        T = self.period
+        check_rig_pacing(pacing, yield_s, T)
         scheduler = realtime_priority(rt_priority)
+        notes = []
+        if pacing == "spin" and scheduler.startswith("SCHED_FIFO"):
+            short = yield_shortfall(yield_s, T) if yield_s > 0.0 else (
+                "no yield under SCHED_FIFO: real-time throttling stops the rig for ~50 [ms] a second")
+            if short is not None:
+                notes.append(short.replace("pacing.yield_us", "--yield-us").replace("the loop", "the rig"))
         cpus, restore_cpus = keep_off_loop_cpu()
-        bench, T, sock, faults = self.bench, self.period, self.sock, self.faults
+        bench, sock, faults = self.bench, self.sock, self.faults
         identity = P.scenario_identity(self.scenario)  # sent in INFO: a client checks it against its scenario
         rng = np.random.default_rng(faults.seed)
         drop = faults.drop
@@ -151,7 +181,8 @@ class VirtualRig:
         bye = False
         out_seq = 0
         held: deque = deque()
-        pacer = Pacer(T)
+        pacer = Pacer(T, spin_s=T, yield_s=yield_s) if pacing == "spin" else Pacer(T)
+        cpu0 = time.thread_time()
         t0 = pacer.start(0.0)
         next_stall = t0 + faults.stall_every_s if stall_s > 0 else math.inf
         stall_end = -math.inf
@@ -243,8 +274,11 @@ class VirtualRig:
 
                     os.sched_setaffinity(0, restore_cpus)
         st["wall_s"] = time.perf_counter() - t0
+        st["cpu_s"] = time.thread_time() - cpu0  # the serving thread's CPU time: most of wall_s when spinning
+        st["pacing"] = f"spin (yield {yield_s * 1e6:g} [us])" if pacing == "spin" else "hybrid"
         st["scheduler"] = scheduler
         st["cpus"] = cpus
+        st["notes"] = "; ".join(notes) or "none"
         st["stopped_by"] = sig.received or ("stop_event" if stop_event is not None and stop_event.is_set()
                                             else "duration")
         self.stats = st
@@ -260,12 +294,14 @@ class VirtualRig:
 def serve_virtual(port: int = DEFAULT_PORT, scenario_name: str = DEFAULT_SCENARIO, duration: float | None = None, *,
                   rate_hz: float | None = None, hold_ms: float = 50.0, faults: FaultInjection | None = None,
                   overrides: dict | None = None, sim=None, start_at_limits: bool = False,
-                  rt_priority: int | None = None, announce=print) -> dict:
+                  rt_priority: int | None = None, pacing: str = "hybrid", yield_us: float = 100.0,
+                  announce=print) -> dict:
     """Serve the virtual rig of ``scenario_name`` on 127.0.0.1:``port`` until ``duration`` [s]
     (None: until SIGINT/SIGTERM). ``sim``: the bench's sensor model
     (:class:`~hydroarm.rig.config.SimSection`); ``start_at_limits``: start at rest at the mechanical
-    limits like the bench. ``announce`` gets one line once the socket is bound (with the port,
-    useful with ``port = 0``) and one line of counters at the end. Returns the counters."""
+    limits like the bench; ``pacing`` / ``yield_us``: how the rig waits (:meth:`VirtualRig.serve`).
+    ``announce`` gets one line once the socket is bound (with the port, useful with ``port = 0``)
+    and one line of counters at the end. Returns the counters."""
     from dataclasses import replace
 
     from hydroarm.rig.config import SimSection
@@ -274,12 +310,14 @@ def serve_virtual(port: int = DEFAULT_PORT, scenario_name: str = DEFAULT_SCENARI
     scenario = load_scenario(scenario_name, overrides)
     sim = replace(sim or SimSection(), start_at_limits=bool(start_at_limits or (sim and sim.start_at_limits)))
     with VirtualRig(scenario, port=port, rate_hz=rate_hz, hold_s=hold_ms * 1e-3, sim=sim, faults=faults) as rig:
+        check_rig_pacing(pacing, float(yield_us) * 1e-6, rig.period)
         f = rig.faults
         extra = (f"; faults: drop {f.drop:g}, stall {f.stall_ms:g} [ms] every {f.stall_every_s:g} [s]"
                  if f.active else "")
         announce(f"hydroarm rig virtual: serving {scenario.name} on udp://127.0.0.1:{rig.port} at "
-                 f"{1.0 / rig.period:g} [Hz], hold {hold_ms:g} [ms]{extra}")
-        st = rig.serve(duration, handle_signals=True, rt_priority=rt_priority)
+                 f"{1.0 / rig.period:g} [Hz], hold {hold_ms:g} [ms], pacing {pacing}{extra}")
+        st = rig.serve(duration, handle_signals=True, rt_priority=rt_priority, pacing=pacing,
+                       yield_s=float(yield_us) * 1e-6)
         announce("hydroarm rig virtual: stopped (" + st["stopped_by"] + "): " +
                  ", ".join(f"{k} {v}" for k, v in st.items() if k != "stopped_by"))
         return st

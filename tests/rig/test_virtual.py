@@ -201,7 +201,7 @@ def test_the_shipped_virtual_rig_file_reads_fresh_states(exp, tmp_path):
     from hydroarm.rig import load_rig_config
 
     cfg = load_rig_config("virtual")
-    with VirtualRigProcess("--rt-priority", "40", duration=40) as vr:  # beside spin, as docs/rig.md says
+    with VirtualRigProcess("--rt-priority", "40", "--pacing", "spin", duration=40) as vr:  # as the bench runs it
         rig = UdpRig.from_section(replace(cfg.udp, port=vr.port, connect_timeout_s=20.0))
         with rig:
             ref = reference_table(exp.reference, 1000.0, 3.0, load_arm(), rig.read().q)
@@ -210,3 +210,48 @@ def test_the_shipped_virtual_rig_file_reads_fresh_states(exp, tmp_path):
     print(rep.summary())
     assert rep.status == "completed", rep.reason
     assert rep.watchdog["stale_reads"] <= 0.02 * rep.samples and rep.timing["missed_deadlines_pct"] < 2.0
+
+
+def test_a_spin_paced_virtual_rig_keeps_its_periods_and_says_how_it_ran():
+    """``pacing = "spin"``: every period served, one state per period to a client, the pacing
+    and any note in the counters; a yield too small for real-time throttling is named there."""
+    from hydroarm.rig import VirtualRig
+    from hydroarm.rig.timing import yield_shortfall
+
+    exp = load_scenario(EXP)
+    with VirtualRig(exp, port=0) as vr:
+        stop = threading.Event()
+        out = {}
+        th = threading.Thread(target=lambda: out.update(vr.serve(1.0, stop, pacing="spin", yield_s=1.5e-4)))
+        th.start()
+        try:
+            c = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            c.bind(("127.0.0.1", 0))
+            c.connect(("127.0.0.1", vr.port))
+            c.send(P.encode_hello(1))
+            states, end = 0, time.monotonic() + 5.0
+            while time.monotonic() < end and th.is_alive():
+                r, _, _ = select.select([c], [], [], 0.2)
+                if r and P.decode(c.recv(256))[0] == P.STATE:
+                    states += 1
+            c.close()
+        finally:
+            stop.set()
+            th.join(timeout=10)
+    assert not th.is_alive()
+    assert out["periods"] == 1000 and out["pacing"] == "spin (yield 150 [us])"
+    assert out["states_sent"] >= 500 and states >= 0.9 * out["states_sent"]  # a state a period (a stalled VM skips some)
+    assert out["notes"] == "none"
+    assert out["cpu_s"] > 0.7 * out["wall_s"]  # it spun (a hybrid rig: 40-50 %, sleeping the rest)
+    with VirtualRig(exp, port=0) as vr:
+        with pytest.raises(Exception, match="virtual rig pacing 'fast' is not one of hybrid, spin"):
+            vr.serve(0.1, pacing="fast")
+        with pytest.raises(Exception, match=r"virtual rig yield must be in \[0, 500\] \[us\]"):
+            vr.serve(0.1, pacing="spin", yield_s=6e-4)
+        st = {}  # under SCHED_FIFO in a thread of its own: the scheduler ends with the thread
+        th = threading.Thread(target=lambda: st.update(vr.serve(0.05, pacing="spin", yield_s=1e-5, rt_priority=10)))
+        th.start()
+        th.join(timeout=10)
+    fifo = st["scheduler"].startswith("SCHED_FIFO")
+    short = yield_shortfall(1e-5, 1e-3) is not None
+    assert ("--yield-us = 10 gives back 1.0 %" in st["notes"]) == (fifo and short), st
