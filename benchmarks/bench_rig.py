@@ -27,11 +27,13 @@ deadlines ≤ 0.5 [%], stale reads ≤ 0.5 [%].
 
 The watchdog is set to 1 s and the velocity bound to 10 [rad/s] so that a stall of the shared
 machine shows in the figures instead of ending the run. The virtual rig's own process stands in
-for the bench's hardware clock and runs with ``--rt-priority 40`` (SCHED_FIFO where the OS allows;
-it sleeps most of each period): under the normal scheduler, on a machine whose other work keeps
-both cores busy, it falls behind its own clock (overruns) and its late states show up as the
-loop's stale reads. ``HYDROARM_BENCH_RIG_VIRTUAL`` replaces its options (``""``: the normal
-scheduler). Each run's status, the pacing it got (what the OS granted or refused) and the
+for the bench's hardware clock and runs with ``--rt-priority 40 --pacing spin`` (SCHED_FIFO where
+the OS allows, on the CPU the loop leaves, spinning but for 100 [us] a period): under the normal
+scheduler, on a machine whose other work keeps both cores busy, it falls behind its own clock
+(overruns), and a rig that sleeps between its periods wakes more than a period late whenever
+another process ran on its CPU meanwhile (docs/rig.md, "Stalls traced"); its late states show
+up as the loop's stale reads. ``HYDROARM_BENCH_RIG_VIRTUAL`` replaces its options (``""``: the
+normal scheduler, sleeping between periods). Each run's status, the pacing it got (what the OS granted or refused) and the
 machine's load average go to stderr. ``HYDROARM_BENCH_RIG_S`` shortens the runs (a quick look;
 the figures are for 20 [s]).
 """
