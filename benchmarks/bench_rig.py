@@ -33,9 +33,9 @@ scheduler, on a machine whose other work keeps both cores busy, it falls behind 
 (overruns), and a rig that sleeps between its periods wakes more than a period late whenever
 another process ran on its CPU meanwhile (docs/rig.md, "Stalls traced"); its late states show
 up as the loop's stale reads. ``HYDROARM_BENCH_RIG_VIRTUAL`` replaces its options (``""``: the
-normal scheduler, sleeping between periods). Each run's status, the pacing it got (what the OS granted or refused) and the
-machine's load average go to stderr. ``HYDROARM_BENCH_RIG_S`` shortens the runs (a quick look;
-the figures are for 20 [s]).
+normal scheduler, sleeping between periods). Each run's status, the pacing it got (what the OS
+granted or refused) and the machine's load average go to stderr. ``HYDROARM_BENCH_RIG_S``
+shortens the runs (a quick look; the figures are for 20 [s]).
 """
 
 from __future__ import annotations

@@ -57,7 +57,8 @@ def test_rig_virtual_rejects_out_of_range_options(capsys, option, value, needle)
 
 @pytest.mark.parametrize("argv, needles", [
     (("--pacing", "fast"), ("argument --pacing", "invalid choice: 'fast'")),
-    (("--pacing", "spin", "--yield-us", "700"), ("virtual rig yield must be in [0, 500] [us] (half a period), got 700",)),
+    (("--pacing", "spin", "--yield-us", "700"),
+     ("virtual rig yield must be in [0, 500] [us] (half a period), got 700",)),
     (("--pacing", "spin", "--yield-us", "-1"), ("virtual rig yield must be in [0, 500] [us]", "got -1 [us]")),
     (("--pacing", "spin", "--yield-us", "nan"), ("virtual rig yield must be in [0, 500] [us]", "got nan [us]")),
     (("--rate", "500", "--yield-us", "1500"), ("virtual rig yield must be in [0, 1000] [us] (half a period)",)),

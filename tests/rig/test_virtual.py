@@ -240,7 +240,7 @@ def test_a_spin_paced_virtual_rig_keeps_its_periods_and_says_how_it_ran():
             th.join(timeout=10)
     assert not th.is_alive()
     assert out["periods"] == 1000 and out["pacing"] == "spin (yield 150 [us])"
-    assert out["states_sent"] >= 500 and states >= 0.9 * out["states_sent"]  # a state a period (a stalled VM skips some)
+    assert out["states_sent"] >= 500 and states >= 0.9 * out["states_sent"]  # a state a period (a VM stall skips some)
     assert out["notes"] == "none"
     assert out["cpu_s"] > 0.7 * out["wall_s"]  # it spun (a hybrid rig: 40-50 %, sleeping the rest)
     with VirtualRig(exp, port=0) as vr:
