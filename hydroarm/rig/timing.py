@@ -290,10 +290,12 @@ def rt_throttling(sysctl: str = "/proc/sys/kernel") -> str | None:
 YIELD_OVER_RESERVE = 2.0
 
 
-def yield_shortfall(yield_s: float, period: float, sysctl: str = "/proc/sys/kernel") -> str | None:
+def yield_shortfall(yield_s: float, period: float, sysctl: str = "/proc/sys/kernel", *,
+                    setting: str = "pacing.yield_us", who: str = "the loop") -> str | None:
     """Why a spin loop's ``yield_s`` per ``period`` [s] is too small a slice under Linux's
     real-time throttling (less than :data:`YIELD_OVER_RESERVE` times the share it keeps), or None
-    (enough, no yield at all — a separate case — or no throttling)."""
+    (enough, no yield at all — a separate case — or no throttling). ``setting`` and ``who`` name
+    the setting and the spinning process in the message."""
     budget = _rt_budget(sysctl)
     if budget is None or yield_s <= 0.0 or not period > 0.0:
         return None
@@ -301,10 +303,10 @@ def yield_shortfall(yield_s: float, period: float, sysctl: str = "/proc/sys/kern
     need = YIELD_OVER_RESERVE * reserve * period
     if yield_s >= need * (1.0 - 1e-9):
         return None
-    return (f"pacing.yield_us = {yield_s * 1e6:g} gives back {100.0 * yield_s / period:.1f} % of each "
+    return (f"{setting} = {yield_s * 1e6:g} gives back {100.0 * yield_s / period:.1f} % of each "
             f"{period * 1e3:g} [ms] period, too little above the {100.0 * reserve:.1f} % real-time throttling "
-            f"keeps (sched_rt_runtime_us = {budget[0]} of {budget[1]}): with the kernel's work charged to it the "
-            f"loop can run out of its budget and stop for milliseconds about once a second; "
+            f"keeps (sched_rt_runtime_us = {budget[0]} of {budget[1]}): with the kernel's work charged to it "
+            f"{who} can run out of its budget and stop for milliseconds about once a second; "
             f"give back {need * 1e6:.0f} [us] or more")
 
 

@@ -161,10 +161,10 @@ class VirtualRig:
         scheduler = realtime_priority(rt_priority)
         notes = []
         if pacing == "spin" and scheduler.startswith("SCHED_FIFO"):
-            short = yield_shortfall(yield_s, T) if yield_s > 0.0 else (
+            short = yield_shortfall(yield_s, T, setting="--yield-us", who="the rig") if yield_s > 0.0 else (
                 "no yield under SCHED_FIFO: real-time throttling stops the rig for ~50 [ms] a second")
             if short is not None:
-                notes.append(short.replace("pacing.yield_us", "--yield-us").replace("the loop", "the rig"))
+                notes.append(short)
         cpus, restore_cpus = keep_off_loop_cpu()
         bench, sock, faults = self.bench, self.sock, self.faults
         identity = P.scenario_identity(self.scenario)  # sent in INFO: a client checks it against its scenario
