@@ -99,7 +99,9 @@ def test_ray_gives_each_run_to_a_free_worker(ray_cluster):
         return {"run_id": f"r{i}", "scenario": "paper-sim-sine", "keep": "none", "keep_dir": None,
                 "overrides": {"controller.name": "bsmc", "duration": duration, "integrator.method": "rk4"}}
 
-    tasks = [task(0, 12.0)] + [task(i, 0.02) for i in range(1, 17)]
+    # the long run lasts about 3 s; the 16 short ones about 0.02 s each plus Ray's dispatch (tens of
+    # milliseconds each on a loaded machine), so they all end well before it
+    tasks = [task(0, 36.0)] + [task(i, 0.02) for i in range(1, 17)]
     warm = [("paper-sim-sine", {"controller.name": "bsmc"})]
     rows = dict(ray_rows(tasks, 2, warm))
     assert sorted(rows) == list(range(17)) and all(r["status"] == "completed" for r in rows.values())
