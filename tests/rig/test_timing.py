@@ -149,31 +149,39 @@ def test_the_shipped_spin_files_give_back_enough_under_the_default_throttling(tm
 
 @needs_affinity
 def test_spin_without_a_yield_under_fifo_says_what_throttling_costs():
-    from hydroarm.rig.timing import Pacing, engage_pacing, rt_throttling
+    """Under SCHED_FIFO in the spin mode, no yield and too small a yield are named; enough of one
+    is not. Where spin cannot run (one usable CPU: it falls back to hybrid) or FIFO is refused,
+    neither note may appear."""
+    from hydroarm.rig.timing import Pacing, engage_pacing
 
-    if len(_affinity()) < 2:
-        pytest.skip("needs two usable CPUs")
-    st = engage_pacing(Pacing("spin", yield_s=0.0, rt_priority=10, lock_memory=False))
-    try:
-        fifo = st.scheduler.startswith("SCHED_FIFO")
-        warned = any("loses one block of ~50 [ms] a second" in n for n in st.notes)
-        assert warned == (fifo and rt_throttling() is not None)
-    finally:
-        st.restore()
-    st = engage_pacing(Pacing("spin", yield_s=1e-4, rt_priority=10, lock_memory=False), period=1e-3)
-    try:
-        assert not any("loses one block" in n for n in st.notes)  # a yield each period: no block lost
-        assert not any("yield_us" in n for n in st.notes)  # and enough of one
-    finally:
-        st.restore()
-    st = engage_pacing(Pacing("spin", yield_s=5e-5, rt_priority=10, lock_memory=False), period=1e-3)
-    try:
-        fifo = st.scheduler.startswith("SCHED_FIFO")
-        warned = any("pacing.yield_us = 50 gives back 5.0 % of each 1 [ms] period" in n for n in st.notes)
-        throttle = rt_throttling()
-        assert warned == (fifo and throttle is not None and throttle.startswith("sched_rt_runtime_us = 950000 of"))
-    finally:
-        st.restore()
+    def reserve():  # the share of each second real-time throttling keeps, read here on its own
+        try:
+            with open("/proc/sys/kernel/sched_rt_runtime_us") as f:
+                runtime = int(f.read())
+            with open("/proc/sys/kernel/sched_rt_period_us") as f:
+                period = int(f.read())
+        except (OSError, ValueError):
+            return 0.0
+        return 1.0 - runtime / period if 0 <= runtime < period else 0.0
+
+    def engaged(yield_s):
+        st = engage_pacing(Pacing("spin", yield_s=yield_s, rt_priority=10, lock_memory=False), period=1e-3)
+        try:
+            return st.scheduler.startswith("SCHED_FIFO") and st.mode == "spin", list(st.notes)
+        finally:
+            st.restore()
+
+    spin_fifo, notes = engaged(0.0)
+    assert any("loses one block of ~50 [ms] a second" in n for n in notes) == (spin_fifo and reserve() > 0.0)
+    def too_small(yield_s):  # below twice the reserve (beyond round-off: 1 - 0.95 is not 0.05 in floats)
+        return yield_s < 2.0 * reserve() * 1e-3 * (1.0 - 1e-9)
+
+    spin_fifo, notes = engaged(1e-4)  # 10 % of the period
+    assert not any("loses one block" in n for n in notes)  # a yield each period: no block lost
+    assert any("pacing.yield_us" in n for n in notes) == (spin_fifo and too_small(1e-4))
+    spin_fifo, notes = engaged(5e-5)  # 5 % of the period
+    short = any(n.startswith("pacing.yield_us = 50 gives back 5.0 % of each 1 [ms] period") for n in notes)
+    assert short == (spin_fifo and too_small(5e-5))
 
 
 def test_the_wait_calls_its_rehearsal_once_lead_before_the_deadline():
